@@ -1,9 +1,19 @@
-"""Command line: ``python -m vs_lib check``."""
+"""Command line: ``python -m vs_lib check`` and ``python -m vs_lib reproduce``."""
 
 from __future__ import annotations
 
 import argparse
 import sys
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {v}")
+    return v
 
 
 def main(argv=None) -> int:
@@ -12,12 +22,48 @@ def main(argv=None) -> int:
     chk = sub.add_parser("check", help="evaluate the generated model at the paper's nominal state and report")
     chk.add_argument("--no-regenerate", action="store_true",
                      help="skip the comparison of vs_lib/_generated.py with a fresh SymPy generation")
+    rep = sub.add_parser("reproduce", help="run the paper's comparative study and write results and figures",
+                         description="Fly every method of the paper's comparison in every case over several "
+                                     "seeds; write results.json, results.csv, results.md (tables and computed "
+                                     "verdicts on the paper's claims) and figures/ to --out.")
+    rep.add_argument("--quick", action="store_true",
+                     help="1 seed and the first 3 segments of the simulation track (about a minute on 2 cores)")
+    rep.add_argument("--seeds", type=_positive_int, default=None,
+                     help="seeds per method and case (default 5, or 1 with --quick)")
+    rep.add_argument("--jobs", type=_positive_int, default=None, help="worker processes (default: every core)")
+    rep.add_argument("--out", default="results", help="output directory (default: results/)")
+    rep.add_argument("--weights", choices=("paper", "aggressive", "conservative"), default="paper",
+                     help="Table III weights as the paper applied them per method (default), or one setting "
+                          "for every MPC method")
+    rep.add_argument("--noise-for-all", action="store_true",
+                     help="add the sigma^2 = 0.001 measurement noise to IBVS and IBVS-MPC too")
+    rep.add_argument("--dask", metavar="ADDRESS", default=None,
+                     help="run on the Dask scheduler at ADDRESS (e.g. tcp://host:8786) instead of local processes")
     ns = parser.parse_args(argv)
     if ns.command == "check":
         from vs_lib.check import report
         text, ok = report(regenerate=not ns.no_regenerate)
         print(text, end="")
         return 0 if ok else 1
+    if ns.command == "reproduce":
+        from vs_lib.study import StudyConfig, reproduce
+        config = StudyConfig(quick=ns.quick, seeds=ns.seeds, weights=ns.weights, noise_for_all=ns.noise_for_all)
+        print(f"vs_lib reproduce: {config.describe()}", flush=True)
+        client = None
+        if ns.dask:
+            from distributed import Client
+            client = Client(ns.dask)
+        try:
+            res = reproduce(ns.out, config, jobs=ns.jobs, client=client)
+        finally:
+            if client is not None:
+                client.close()
+        n_fail = sum(not r["success"] for r in res.records)
+        print(f"{len(res.records)} runs ({n_fail} failed) in {res.wall_time_s:.0f} s; wrote {len(res.files)} files "
+              f"to {ns.out}/")
+        for c in res.claims:
+            print(f"  claim ({c.key}): {c.verdict}")
+        return 0
     return 2  # pragma: no cover
 
 

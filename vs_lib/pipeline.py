@@ -351,8 +351,11 @@ class Pipeline:
 
     # ---------------------------------------------------------------- presets
     @classmethod
-    def paper_sim_track(cls) -> "Pipeline":
+    def paper_sim_track(cls, n_segments: int = 8) -> "Pipeline":
         """The default simulation track, after the paper's Fig. 5 (Sec. V-B): 8 x 8 m, D = 1.5 m.
+
+        ``n_segments`` (1-8) keeps only the first segments of the table below
+        (the quick study flies the first three: level, uphill, left curve).
 
         The paper shows only a schematic ("eight segments with each 8 meters
         long", straight and curved, uphill and downhill). We choose:
@@ -381,8 +384,11 @@ class Pipeline:
         """
         table = [(0.0, 0.0), (0.0, 8.0), (30.0, 0.0), (0.0, -8.0),
                  (-40.0, 0.0), (0.0, 6.0), (25.0, -6.0), (0.0, 0.0)]
-        segs = [Segment(length=8.0, turn_deg=turn, slope_deg=slope) for turn, slope in table]
-        return cls.from_segments(segs, D=1.5, ds=0.05, slope_blend=2.0, name="paper_sim")
+        if not (isinstance(n_segments, int) and 1 <= n_segments <= len(table)):
+            raise ValueError(f"n_segments must be an integer in [1, {len(table)}], got {n_segments!r}")
+        segs = [Segment(length=8.0, turn_deg=turn, slope_deg=slope) for turn, slope in table[:n_segments]]
+        name = "paper_sim" if n_segments == len(table) else f"paper_sim[:{n_segments}]"
+        return cls.from_segments(segs, D=1.5, ds=0.05, slope_blend=2.0, name=name)
 
     @classmethod
     def straight(cls, length: float = 64.0, D: float = 1.5, **kwargs) -> "Pipeline":

@@ -207,3 +207,81 @@ def paper_sim(wind: bool = False, sigma2: float | None = None, camera_rate_hz: f
     )
     fields.update(changes)
     return Scenario(**fields)
+
+
+#: The small-vehicle cases of the paper's real-world experiments (Sec. V-C, Table IV).
+PAPER_REAL_CASES = ("SP-NW", "SP-W", "BP")
+
+
+def degraded_analog_camera(**changes) -> CameraSensorParams:
+    """The small vehicle's analog camera link as a sensor model (our numbers; the paper gives none).
+
+    The paper describes the 5.8 GHz analog link only qualitatively: poor
+    reception, severe noise, lost edges and false detections (its Fig. 10).
+    We model that as, per frame: a 10 Hz effective detection rate (lower than
+    the simulation camera's 15 Hz), 40 ms capture-to-detection latency,
+    ``sigma^2 = 0.001`` feature noise and 3 px width noise, 10 % independent
+    dropouts plus bursts of lost frames (entered with 3 % per frame, 4 frames
+    long on average: the rolling bars of a weak link), and 5 % outliers (a
+    false edge moved by 40-120 px, i.e. 0.5-1.5 x 80 px). Over a 10 s run
+    that is about 14 lost frames and 4 wrong ones in 100.
+    """
+    fields = dict(rate_hz=10.0, latency_s=0.04, sigma2_chi=0.001, sigma_rho_px=3.0, p_dropout=0.10,
+                  p_burst=0.03, burst_mean_frames=4.0, p_outlier=0.05, outlier_shift_px=80.0)
+    fields.update(changes)
+    return CameraSensorParams(**fields)
+
+
+def paper_real(case: str = "SP-NW", **changes) -> Scenario:
+    """The paper's small-vehicle experiments (Sec. V-C, Table II column R) as simulated missions.
+
+    The 44 g modified Crazyflie (:meth:`QuadrotorParams.crazyflie_modified`,
+    with the same 5 % thrust-map error as :func:`paper_sim`), the 756x560
+    analog camera (:meth:`Camera.crazyflie`) behind
+    :func:`degraded_analog_camera`, the 0.2 m pipe, ``v_hd = 0.3`` m/s and
+    ``rho_d = 300`` px. State measurements at 100 Hz (motion capture).
+
+    Parameters
+    ----------
+    case : {"SP-NW", "SP-W", "BP"}
+        ``"SP-NW"``: the straight pipe (:meth:`Pipeline.cf_straight`), no wind;
+        ``"SP-W"``: the same pipe with the fan of :meth:`vs_lib.wind.FanJet.paper_real`
+        plus a 0.3 m/s room draft along +y_W (the paper: the airflow reaches the
+        whole area); ``"BP"``: the pipe with the near-100 deg bend
+        (:meth:`Pipeline.cf_bend`), no wind.
+    **changes
+        Any other :class:`Scenario` field.
+    """
+    if case not in PAPER_REAL_CASES:
+        raise ValueError(f"case must be one of {PAPER_REAL_CASES}, got {case!r}")
+    cam = Camera.crazyflie()
+    pipe = Pipeline.cf_bend() if case == "BP" else Pipeline.cf_straight()
+    if case == "SP-W":
+        fan = wind_models.FanJet.paper_real().params
+        wind = dataclasses.replace(fan, background=(0.0, 0.3, 0.0))
+    else:
+        wind = wind_models.NoWindParams()
+    rho_d, v_hd = 300.0, 0.3
+    s0, s1 = pipe.inspected
+    fields = dict(
+        name=f"paper-real-{case}",
+        vehicle=dataclasses.replace(QuadrotorParams.crazyflie_modified(), thrust_map_gain=PAPER_THRUST_MAP_GAIN),
+        camera=cam,
+        rows=FeatureRows.for_camera(cam),
+        pipeline=pipe,
+        wind=wind,
+        state_sensor=StateSensorParams(rate_hz=100.0),
+        camera_sensor=degraded_analog_camera(),
+        autopilot=VelocityAutopilotParams(),
+        physics_hz=500.0,
+        v_hd=v_hd,
+        rho_d=rho_d,
+        start_s=s0,
+        start_height=height_for_width(cam, pipe.D, rho_d),
+        end_margin=pipe.length - s1,
+        t_max=2.0 * (s1 - s0) / v_hd + 5.0,
+        lost_timeout_s=1.0,
+        max_lateral_m=0.5,
+    )
+    fields.update(changes)
+    return Scenario(**fields)

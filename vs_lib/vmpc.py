@@ -53,6 +53,8 @@ from vs_lib.terrain import TerrainLawParams, vertical_velocity_reference
 #: Table III: (phi_theta, phi_r).
 AGGRESSIVE = (0.2, 1.0)
 CONSERVATIVE = (0.3, 0.3)
+#: Table II(b), column R: the whole Phi of the small-vehicle experiments.
+PAPER_REAL_PHI = (0.3, 0.1, 0.01, 0.1)
 
 #: Terminal costs of :class:`VMPCParams` (``terminal``).
 TERMINALS = ("paper", "riccati")
@@ -147,6 +149,11 @@ class VMPCParams:
             raise ValueError(f"setting must be 'aggressive' or 'conservative', got {setting!r}")
         th, r = table[setting]
         return cls(phi=(th, r, 0.01, 1.0), **kw)
+
+    @classmethod
+    def paper_real(cls, **kw) -> "VMPCParams":
+        """The small-vehicle weights, Table II(b) column R: ``Phi = diag(0.3, 0.1, 0.01, 0.1)``."""
+        return cls(phi=PAPER_REAL_PHI, **kw)
 
 
 def vmpc_dynamics(scenario):

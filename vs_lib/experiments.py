@@ -1,0 +1,436 @@
+"""Monte-Carlo sweeps: many controllers over many scenarios and seeds, in parallel, as records.
+
+A sweep is a list of :class:`RunSpec` (a case label, a :class:`Method`, a
+seed and the :class:`~vs_lib.scenarios.Scenario` to fly). :func:`run_sweep`
+flies them with joblib on the local cores, or on a Dask cluster when a
+``distributed.Client`` is given (joblib's ``"dask"`` backend), with a
+progress bar on stderr, and returns one :class:`RunOutput` per spec in the
+order of the specs. Every run yields a record, a failed run too (its
+``failure_reason`` says why; an exception inside a run is caught and recorded
+as ``"error: ..."``), so nothing is ever dropped from a table.
+
+Records are flat dicts of JSON types (:data:`RECORD_FIELDS`):
+:func:`save_json`, :func:`save_csv`; :func:`aggregate` summarizes them per
+case and method (mean and standard deviation over the seeds that succeeded,
+success counts) and :func:`markdown_table` prints that in the layout of the
+paper's tables.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import sys
+import time
+import traceback
+
+import numpy as np
+
+#: Weight settings a :class:`Method` may name: Table III's two (simulation scale) and
+#: Table II(b) column R (small vehicle); None: the controller's default.
+WEIGHT_SETTINGS = ("aggressive", "conservative", "real")
+
+#: Columns of a record, in order (the CSV header).
+RECORD_FIELDS = (
+    "case", "method", "controller", "weights", "sigma2", "seed", "scenario",
+    "success", "failure_reason", "rmse_theta", "rmse_r", "max_abs_theta_err", "max_abs_r",
+    "inspected_length_m", "sim_time_s", "wall_time_s", "realtime_factor",
+    "mpc_solve_ms_median", "mpc_solve_ms_p95", "frames", "frames_lost", "frames_outlier",
+    "solver_failures", "hover_fallbacks",
+)
+
+#: Record fields that measure the machine, not the flight (excluded by :func:`comparable`).
+TIMING_FIELDS = ("wall_time_s", "realtime_factor", "mpc_solve_ms_median", "mpc_solve_ms_p95")
+
+
+@dataclasses.dataclass(frozen=True)
+class Method:
+    """A controller with its settings, as one row of a results table.
+
+    Attributes
+    ----------
+    label : str
+        Row label, e.g. ``"ESKF-PRE-VMPC(0.001)"``.
+    controller : str
+        A name of :func:`vs_lib.controllers.names`.
+    weights : str or None
+        One of :data:`WEIGHT_SETTINGS` for the MPC controllers (``Phi``'s
+        ``(phi_theta, phi_r)`` of Table III, or the whole ``Phi`` of Table II(b)
+        column R); None: the controller's default. IBVS has no weights and must
+        have None.
+    sigma2 : float or None
+        Variance of the measurement noise added for this method (the paper adds
+        ``N(0, sigma^2 I)`` for the ESKF methods only); None: none.
+    """
+
+    label: str
+    controller: str
+    weights: str | None = None
+    sigma2: float | None = None
+
+    def __post_init__(self):
+        from vs_lib import controllers
+
+        if self.controller not in controllers.names():
+            raise ValueError(f"Method.controller must be one of {controllers.names()}, got {self.controller!r}")
+        if self.weights is not None:
+            if self.weights not in WEIGHT_SETTINGS:
+                raise ValueError(f"Method.weights must be None or one of {WEIGHT_SETTINGS}, got {self.weights!r}")
+            if self.controller not in ("ibvs-mpc", "eskf-vmpc", "eskf-pre-vmpc"):
+                raise ValueError(f"Method.weights applies to the MPC controllers only; {self.controller!r} has none")
+            if self.controller == "ibvs-mpc" and self.weights == "real":
+                raise ValueError("Method.weights='real' (Table II(b) column R) is defined for the VMPC only")
+        if self.sigma2 is not None and not (math.isfinite(self.sigma2) and self.sigma2 >= 0):
+            raise ValueError(f"Method.sigma2 must be None or a variance >= 0, got {self.sigma2!r}")
+
+    def make_controller(self):
+        """A fresh controller with these settings."""
+        from vs_lib import controllers
+
+        if self.weights is None:
+            return controllers.make(self.controller)
+        if self.controller == "ibvs-mpc":
+            from vs_lib.ibvs_mpc import IBVSMPCController, IBVSMPCParams
+            from vs_lib.vmpc import AGGRESSIVE, CONSERVATIVE
+
+            phi = AGGRESSIVE if self.weights == "aggressive" else CONSERVATIVE
+            return IBVSMPCController(IBVSMPCParams(phi=phi))
+        from vs_lib.vmpc import VMPCController, VMPCParams
+
+        params = VMPCParams.paper_real() if self.weights == "real" else VMPCParams.with_weights(self.weights)
+        return VMPCController(prediction=self.controller == "eskf-pre-vmpc", params=params)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class RunSpec:
+    """One mission of a sweep.
+
+    Attributes
+    ----------
+    case : str
+        Column label of the results table (e.g. ``"wind"``, ``"SP-NW"``).
+    method : Method
+    seed : int
+        Seed of the run's ``numpy.random.Generator`` (>= 0).
+    scenario : vs_lib.scenarios.Scenario
+        The mission as flown: the method's ``sigma2`` is applied by
+        :func:`with_noise` when the spec is made with :func:`spec`.
+    keep_trace : bool
+        Return the run's time series (:class:`Trace`) for figures.
+    """
+
+    case: str
+    method: Method
+    seed: int
+    scenario: object
+    keep_trace: bool = False
+
+    def __post_init__(self):
+        if not (isinstance(self.seed, (int, np.integer)) and self.seed >= 0):
+            raise ValueError(f"RunSpec.seed must be an integer >= 0, got {self.seed!r}")
+
+
+def with_noise(scenario, sigma2: float | None):
+    """``scenario`` with the paper's measurement noise ``N(0, sigma2 I)`` on chi and on the velocity.
+
+    None leaves the scenario as it is (its own noise, if any, stays).
+    """
+    if sigma2 is None:
+        return scenario
+    sigma2 = float(sigma2)
+    if not (math.isfinite(sigma2) and sigma2 >= 0):
+        raise ValueError(f"sigma2 must be a variance >= 0, got {sigma2}")
+    return scenario.replace(
+        state_sensor=dataclasses.replace(scenario.state_sensor, sigma_v=math.sqrt(sigma2)),
+        camera_sensor=dataclasses.replace(scenario.camera_sensor, sigma2_chi=sigma2))
+
+
+def spec(case: str, method: Method, seed: int, scenario, keep_trace: bool = False) -> RunSpec:
+    """A :class:`RunSpec` whose scenario carries the method's measurement noise (:func:`with_noise`)."""
+    return RunSpec(case=case, method=method, seed=int(seed), scenario=with_noise(scenario, method.sigma2),
+                   keep_trace=keep_trace)
+
+
+@dataclasses.dataclass
+class Trace:
+    """Time series of one run, for figures (a 10 Hz subsample, solve times in full).
+
+    Attributes
+    ----------
+    t : ndarray (K,)
+        Time, s.
+    chi : ndarray (K, 2)
+        True ``(theta, r)`` (NaN while the pipe is not fully visible).
+    p : ndarray (K, 3)
+        Position, m in W.
+    solve_ms : ndarray (M,)
+        Every MPC solve time of the run, ms (empty for IBVS).
+    failure_t : float or None
+        Time the run stopped on a failure, s.
+    """
+
+    t: np.ndarray
+    chi: np.ndarray
+    p: np.ndarray
+    solve_ms: np.ndarray
+    failure_t: float | None
+
+
+@dataclasses.dataclass
+class RunOutput:
+    """What a run returns: its record (:data:`RECORD_FIELDS`), its solve times, and a trace if asked for."""
+
+    record: dict
+    solve_ms: np.ndarray
+    trace: Trace | None = None
+
+
+def _record(sp: RunSpec, metrics: dict | None, error: str | None = None) -> dict:
+    m = metrics or {}
+    nan = math.nan
+    rec = {
+        "case": sp.case, "method": sp.method.label, "controller": sp.method.controller,
+        "weights": sp.method.weights, "sigma2": sp.method.sigma2, "seed": int(sp.seed),
+        "scenario": sp.scenario.name,
+        "success": bool(m.get("success", False)) and error is None,
+        "failure_reason": f"error: {error}" if error else m.get("failure_reason"),
+    }
+    for key in RECORD_FIELDS[len(rec):]:
+        src = {"solver_failures": "ctrl_solver_failures", "hover_fallbacks": "ctrl_hover_fallbacks"}.get(key, key)
+        v = m.get(src, nan if key not in ("frames", "frames_lost", "frames_outlier", "solver_failures",
+                                          "hover_fallbacks") else 0)
+        rec[key] = int(v) if isinstance(v, (int, np.integer)) and not isinstance(v, bool) else float(v)
+    return rec
+
+
+def run_one(sp: RunSpec) -> RunOutput:
+    """Fly one spec; never raises for a failure of the run (it is in the record)."""
+    from vs_lib import simulate
+
+    try:
+        res = simulate.run(sp.scenario, sp.method.make_controller(), seed=sp.seed)
+    except Exception as exc:  # a bug or an invalid combination: recorded, not lost
+        msg = f"{type(exc).__name__}: {exc}"
+        print(f"run {sp.case} / {sp.method.label} / seed {sp.seed} raised:\n{traceback.format_exc()}",
+              file=sys.stderr)
+        return RunOutput(record=_record(sp, None, error=msg), solve_ms=np.zeros(0, np.float32))
+    log = res.log
+    ms = np.asarray(log.diagnostics.get("solve_ms", np.zeros(0)), dtype=float)
+    ms = ms[np.isfinite(ms)].astype(np.float32)
+    trace = None
+    if sp.keep_trace and log.t.size:
+        dt = float(np.median(np.diff(log.t))) if log.t.size > 1 else 0.01
+        step = max(1, int(round(0.1 / dt)))
+        failure_t = None if res.metrics["success"] else float(log.t[-1])
+        trace = Trace(t=log.t[::step].copy(), chi=log.chi_true[::step].copy(), p=log.p[::step].copy(),
+                      solve_ms=ms, failure_t=failure_t)
+    return RunOutput(record=_record(sp, res.metrics), solve_ms=ms, trace=trace)
+
+
+class _Progress:
+    """A one-line text progress bar on a stream (stderr by default)."""
+
+    def __init__(self, total: int, stream=None, width: int = 30, label: str = "runs"):
+        self.total, self.width, self.label = total, width, label
+        self.stream = stream if stream is not None else sys.stderr
+        self.t0 = time.perf_counter()
+        self.done = 0
+        self.failed = 0
+
+    def update(self, failed: bool) -> None:
+        self.done += 1
+        self.failed += int(failed)
+        frac = self.done / self.total if self.total else 1.0
+        bar = "#" * int(round(frac * self.width))
+        el = time.perf_counter() - self.t0
+        eta = el / self.done * (self.total - self.done) if self.done else 0.0
+        end = "\n" if self.done == self.total else ""
+        self.stream.write(f"\r[{bar:<{self.width}}] {self.done}/{self.total} {self.label}, "
+                          f"{self.failed} failed, {el:5.0f} s elapsed, ~{eta:4.0f} s left{end}")
+        self.stream.flush()
+
+
+def run_sweep(specs, jobs: int | None = None, client=None, progress: bool = True) -> list[RunOutput]:
+    """Fly every spec and return their outputs in the order of ``specs``.
+
+    Parameters
+    ----------
+    specs : sequence of RunSpec
+    jobs : int or None
+        Local worker processes (joblib ``n_jobs``; None: every core, 1: in this
+        process, no pool). Ignored with ``client``.
+    client : distributed.Client or None
+        Run on this Dask cluster through joblib's ``"dask"`` backend.
+    progress : bool
+        Print a progress bar to stderr.
+
+    Returns
+    -------
+    list of RunOutput
+    """
+    import joblib
+
+    specs = list(specs)
+    for i, sp in enumerate(specs):
+        if not isinstance(sp, RunSpec):
+            raise ValueError(f"specs[{i}] must be a RunSpec, got {type(sp).__name__}")
+    if jobs is not None and not (isinstance(jobs, (int, np.integer)) and jobs >= 1):
+        raise ValueError(f"jobs must be None or an integer >= 1, got {jobs!r}")
+    bar = _Progress(len(specs)) if progress and specs else None
+    out: list[RunOutput | None] = [None] * len(specs)
+
+    def indexed(i, sp):
+        return i, run_one(sp)
+
+    if client is None and (jobs == 1 or len(specs) <= 1):
+        results = (indexed(i, sp) for i, sp in enumerate(specs))
+        ctx = None
+    else:
+        ctx = (joblib.parallel_config(backend="dask", client=client) if client is not None
+               else joblib.parallel_config(backend="loky", n_jobs=jobs or -1))
+    if ctx is None:
+        for i, ro in results:
+            out[i] = ro
+            if bar:
+                bar.update(not ro.record["success"])
+    else:
+        with ctx:
+            par = joblib.Parallel(n_jobs=-1 if client is not None else (jobs or -1),
+                                  return_as="generator_unordered")
+            for i, ro in par(joblib.delayed(indexed)(i, sp) for i, sp in enumerate(specs)):
+                out[i] = ro
+                if bar:
+                    bar.update(not ro.record["success"])
+    return out
+
+
+# ----------------------------------------------------------------------- records
+def _json_value(v):
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def save_json(records, path, meta: dict | None = None) -> None:
+    """Write ``{"meta": meta, "records": records}`` to ``path`` (NaN as null)."""
+    doc = {"meta": meta or {}, "records": [{k: _json_value(v) for k, v in r.items()} for r in records]}
+    with open(path, "w") as fh:
+        json.dump(doc, fh, indent=1)
+
+
+def load_json(path) -> tuple[list[dict], dict]:
+    """The records and the meta of a file written by :func:`save_json` (null back to NaN)."""
+    with open(path) as fh:
+        doc = json.load(fh)
+    num = {"rmse_theta", "rmse_r", "max_abs_theta_err", "max_abs_r", "inspected_length_m", "sim_time_s",
+           "wall_time_s", "realtime_factor", "mpc_solve_ms_median", "mpc_solve_ms_p95"}
+    recs = [{k: (math.nan if v is None and k in num else v) for k, v in r.items()} for r in doc["records"]]
+    return recs, doc.get("meta", {})
+
+
+def save_csv(records, path) -> None:
+    """Write the records to ``path`` as CSV with the header :data:`RECORD_FIELDS`."""
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(RECORD_FIELDS), extrasaction="ignore")
+        w.writeheader()
+        for r in records:
+            w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+
+
+def comparable(record: dict) -> dict:
+    """The record without the fields that time the machine (:data:`TIMING_FIELDS`)."""
+    return {k: v for k, v in record.items() if k not in TIMING_FIELDS}
+
+
+# ------------------------------------------------------------------ aggregation
+@dataclasses.dataclass(frozen=True)
+class Summary:
+    """One method in one case over its seeds.
+
+    Attributes
+    ----------
+    n, n_success : int
+        Runs and successful runs.
+    theta_mean, theta_std, r_mean, r_std : float
+        Mean and (population) standard deviation of the RMSEs over the
+        successful runs (rad for theta - pi/2, normalized for r); NaN when
+        none succeeded.
+    failures : tuple of str
+        The failure reasons of the failed runs.
+    """
+
+    n: int
+    n_success: int
+    theta_mean: float
+    theta_std: float
+    r_mean: float
+    r_std: float
+    failures: tuple
+
+    @property
+    def success_rate(self) -> float:
+        """Share of the runs that completed the inspection, in [0, 1]."""
+        return self.n_success / self.n if self.n else math.nan
+
+
+def aggregate(records) -> dict[tuple[str, str], Summary]:
+    """Summaries keyed by ``(case, method)``, in order of first appearance."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for r in records:
+        groups.setdefault((r["case"], r["method"]), []).append(r)
+    out = {}
+    for key, rs in groups.items():
+        ok = [r for r in rs if r["success"]]
+        th = np.array([r["rmse_theta"] for r in ok], float)
+        rr = np.array([r["rmse_r"] for r in ok], float)
+        stat = (lambda a, f: float(f(a)) if a.size else math.nan)  # noqa: E731
+        out[key] = Summary(n=len(rs), n_success=len(ok), theta_mean=stat(th, np.mean), theta_std=stat(th, np.std),
+                           r_mean=stat(rr, np.mean), r_std=stat(rr, np.std),
+                           failures=tuple(str(r["failure_reason"]) for r in rs if not r["success"]))
+    return out
+
+
+def _cell(mean, std, scale):
+    if not math.isfinite(mean):
+        return "--"
+    return f"{mean * scale:.2f} ± {std * scale:.2f}"
+
+
+def markdown_table(records, cases=None, methods=None, scale: float = 100.0) -> str:
+    """RMSE of theta and r per method (rows) and case (column pairs), in the paper's layout.
+
+    Cells are ``mean ± std`` over the seeds that completed the inspection, times
+    ``scale`` (the paper's tables are in units of 1e-2); ``--`` where no run
+    completed; a success column per case gives ``completed/runs``.
+
+    Parameters
+    ----------
+    records : list of dict
+    cases, methods : list of str, optional
+        Column and row order (default: order of first appearance); a
+        (case, method) pair without runs shows as blank.
+    scale : float
+        Multiplier of the RMSEs (> 0).
+    """
+    if not scale > 0:
+        raise ValueError(f"scale must be > 0, got {scale}")
+    agg = aggregate(records)
+    cases = list(cases) if cases is not None else list(dict.fromkeys(c for c, _ in agg))
+    methods = list(methods) if methods is not None else list(dict.fromkeys(m for _, m in agg))
+    unit = f" (×{1 / scale:g})" if scale != 1 else ""
+    head = "| Method | " + " | ".join(f"{c}: θ{unit} | {c}: r{unit} | {c}: done" for c in cases) + " |"
+    rule = "|---|" + "---|---|:-:|" * len(cases)
+    lines = [head, rule]
+    for m in methods:
+        cells = []
+        for c in cases:
+            s = agg.get((c, m))
+            if s is None:
+                cells += ["", "", ""]
+            else:
+                cells += [_cell(s.theta_mean, s.theta_std, scale), _cell(s.r_mean, s.r_std, scale),
+                          f"{s.n_success}/{s.n}"]
+        lines.append(f"| {m} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
