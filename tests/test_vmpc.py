@@ -113,6 +113,9 @@ def test_eskf_pre_vmpc_completes_a_straight_pipe(scenario):
     (dict(psi=(0.05, 0.05)), "psi must be 3 diagonal weights"),
     (dict(w_max=(1.0, 0.0, 1.0)), "w_max must be three rate bounds > 0"),
     (dict(c_min_g=1.2), "thrust bounds"),
+    (dict(max_hold_s=0.0), "max_hold_s must be > 0"),
+    (dict(max_predict_s=-1.0), "max_predict_s must be > 0"),
+    (dict(max_failures=0), "max_failures must be an integer >= 1"),
 ])
 def test_invalid_vmpc_parameters(kw, match):
     with pytest.raises(ValueError, match=match):
@@ -132,3 +135,19 @@ def test_vmpc_controllers_fly_the_default_track(name):
     assert m["success"], m["failure_reason"]
     assert m["inspected_length_m"] > 60.0
     assert m["max_abs_r"] < 0.1 and m["max_abs_theta_err"] < 0.25
+
+
+@pytest.mark.parametrize("prediction", [False, True])
+def test_long_frame_loss_brakes_into_the_velocity_hold_instead_of_flying_away(prediction):
+    """A link that loses most frames: the controller flies blind at most max_hold_s / max_predict_s,
+    then holds position through the autopilot; the vehicle never climbs away."""
+    cam = scenarios.degraded_analog_camera(p_dropout=0.0, p_burst=0.08, burst_mean_frames=15.0, p_outlier=0.0)
+    sc = scenarios.paper_real("SP-NW", camera_sensor=cam)
+    params = VMPCParams.paper_real(max_hold_s=0.3, max_predict_s=0.6)
+    res = simulate.run(sc, VMPCController(prediction=prediction, params=params), seed=3)
+    m, log = res.metrics, res.log
+    assert m["ctrl_blind_hover_episodes"] >= 1, m
+    assert m["ctrl_blind_hover_ticks"] > 0
+    assert np.all(np.isfinite(log.cmd_c[:-1]))
+    # never more than 0.3 m above the start height (a held full-thrust command climbs metres in a second)
+    assert log.p[:, 2].max() < log.p[0, 2] + 0.3, log.p[:, 2].max()

@@ -38,8 +38,10 @@ RECORD_FIELDS = (
     "success", "failure_reason", "rmse_theta", "rmse_r", "max_abs_theta_err", "max_abs_r",
     "inspected_length_m", "sim_time_s", "wall_time_s", "realtime_factor",
     "mpc_solve_ms_median", "mpc_solve_ms_p95", "frames", "frames_lost", "frames_outlier",
-    "solver_failures", "hover_fallbacks",
+    "solver_failures", "hover_fallbacks", "blind_hovers",
 )
+
+_COUNT_FIELDS = ("frames", "frames_lost", "frames_outlier", "solver_failures", "hover_fallbacks", "blind_hovers")
 
 #: Record fields that measure the machine, not the flight (excluded by :func:`comparable`).
 TIMING_FIELDS = ("wall_time_s", "realtime_factor", "mpc_solve_ms_median", "mpc_solve_ms_p95")
@@ -198,9 +200,9 @@ def _record(sp: RunSpec, metrics: dict | None, error: str | None = None) -> dict
         "failure_reason": f"error: {error}" if error else m.get("failure_reason"),
     }
     for key in RECORD_FIELDS[len(rec):]:
-        src = {"solver_failures": "ctrl_solver_failures", "hover_fallbacks": "ctrl_hover_fallbacks"}.get(key, key)
-        v = m.get(src, nan if key not in ("frames", "frames_lost", "frames_outlier", "solver_failures",
-                                          "hover_fallbacks") else 0)
+        src = {"solver_failures": "ctrl_solver_failures", "hover_fallbacks": "ctrl_hover_fallbacks",
+               "blind_hovers": "ctrl_blind_hover_episodes"}.get(key, key)
+        v = m.get(src, nan if key not in _COUNT_FIELDS else 0)
         rec[key] = int(v) if isinstance(v, (int, np.integer)) and not isinstance(v, bool) else float(v)
     return rec
 
@@ -252,6 +254,17 @@ class _Progress:
         self.stream.flush()
 
 
+#: Rough wall time per simulated second of each controller on one core (for scheduling only),
+#: from benchmarks/sim_speed.py: the real-time factors 4, 12, 16 and 20.
+_COST_PER_SIM_S = {"eskf-pre-vmpc": 1 / 4, "eskf-vmpc": 1 / 12, "ibvs-mpc": 1 / 16, "ibvs": 1 / 20}
+
+
+def expected_cost(sp: RunSpec) -> float:
+    """A rough wall time of a run, s (its mission time at ``v_hd`` times a per-controller factor)."""
+    sc = sp.scenario
+    return sc.inspection_length / sc.v_hd * _COST_PER_SIM_S.get(sp.method.controller, 1 / 20)
+
+
 def run_sweep(specs, jobs: int | None = None, client=None, progress: bool = True) -> list[RunOutput]:
     """Fly every spec and return their outputs in the order of ``specs``.
 
@@ -284,8 +297,11 @@ def run_sweep(specs, jobs: int | None = None, client=None, progress: bool = True
     def indexed(i, sp):
         return i, run_one(sp)
 
+    # Longest runs first (longest-processing-time scheduling), one run per task: the sweep's wall
+    # time is then close to the total work / workers instead of waiting on a late long run.
+    order = sorted(range(len(specs)), key=lambda i: -expected_cost(specs[i]))
     if client is None and (jobs == 1 or len(specs) <= 1):
-        results = (indexed(i, sp) for i, sp in enumerate(specs))
+        results = (indexed(i, specs[i]) for i in order)
         ctx = None
     else:
         ctx = (joblib.parallel_config(backend="dask", client=client) if client is not None
@@ -298,8 +314,8 @@ def run_sweep(specs, jobs: int | None = None, client=None, progress: bool = True
     else:
         with ctx:
             par = joblib.Parallel(n_jobs=-1 if client is not None else (jobs or -1),
-                                  return_as="generator_unordered")
-            for i, ro in par(joblib.delayed(indexed)(i, sp) for i, sp in enumerate(specs)):
+                                  return_as="generator_unordered", batch_size=1, pre_dispatch="all")
+            for i, ro in par(joblib.delayed(indexed)(i, specs[i]) for i in order):
                 out[i] = ro
                 if bar:
                     bar.update(not ro.record["success"])

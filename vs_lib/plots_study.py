@@ -231,3 +231,93 @@ def save_study_figures(out_dir, specs, outputs, dpi: int = 110) -> list[str]:
             ms.setdefault(sp.method.label, []).append(o.solve_ms)
     save(plot_solve_time_hist({m: np.concatenate(v) for m, v in ms.items()}), "solve_times.png")
     return written
+
+
+def plot_mission_events(result, fig=None) -> Figure:
+    """One mission with its events: features (true, delivered, estimated), lost and false frames, blind flight, failure.
+
+    Three panels: ``theta - pi/2`` and ``r`` (:func:`vs_lib.plots.plot_features`:
+    the truth, the delivered measurements, and lost / outlier frames along the
+    bottom) with the controller's estimate ``chi_hat`` (diagnostics) on top; and
+    the height above the pipe axis and the lateral offset. Ticks where the
+    controller flew the safe hover (no fresh frame for too long) are shaded, and
+    a failure is marked with a cross and its reason.
+
+    Parameters
+    ----------
+    result : vs_lib.simulate.Result
+    fig : matplotlib.figure.Figure, optional
+    """
+    from vs_lib.plots import plot_features
+
+    log, m = result.log, result.metrics
+    if log.t.size == 0:
+        raise ValueError("the result's log is empty")
+    fig = fig or Figure(figsize=(8.5, 7.0), layout="constrained")
+    a_th, a_r, a_h = fig.subplots(3, 1, sharex=True)
+    plot_features(log, ax=np.array([a_th, a_r]))
+    a_r.set_xlabel("")
+    dg = log.diagnostics
+    for a, key, off in ((a_th, "chi_hat_theta", math.pi / 2), (a_r, "chi_hat_r", 0.0)):
+        if key in dg:
+            a.plot(log.t, dg[key] - off, color="#1f4e9c", linewidth=0.9, label="estimate (controller)")
+            a.legend(loc="upper right", fontsize=7, ncol=4)
+    a_h.plot(log.t, log.height, color="#8c564b", label="height above axis (m)")
+    a_h.plot(log.t, log.lateral, color="#17becf", label="lateral offset (m)")
+    a_h.set_ylabel("m")
+    a_h.set_xlabel("t (s)")
+    a_h.grid(True, linewidth=0.3)
+    # safe-hover ticks: the controller reported no plan (solve_ms NaN) and the command was a velocity hold
+    hold = np.isfinite(log.cmd_v).all(axis=1) if log.cmd_v.ndim == 2 else np.zeros(log.t.size, bool)
+    if np.any(hold):
+        for a in (a_th, a_r, a_h):
+            a.fill_between(log.t, 0, 1, where=hold, transform=a.get_xaxis_transform(), color="#ffbf00",
+                           alpha=0.25, linewidth=0)
+        a_h.plot([], [], color="#ffbf00", alpha=0.5, linewidth=6, label="safe hover (velocity hold)")
+    if not m["success"]:
+        for a in (a_th, a_r, a_h):
+            a.axvline(log.t[-1], color="black", linestyle="--", linewidth=1.0)
+        a_h.plot(log.t[-1], log.height[-1], marker="X", color="black", markersize=10, linestyle="none",
+                 label=f"failure: {m['failure_reason']}")
+    a_h.legend(loc="best", fontsize=7, ncol=2)
+    a_th.set_title(f"{result.controller} on {result.scenario}, seed {result.seed}: "
+                   + ("completed" if m["success"] else f"failed at {log.t[-1]:.1f} s ({m['failure_reason']})"),
+                   fontsize=10)
+    return fig
+
+
+def plot_wind_along_track(scenario, height: float | None = None, ax=None):
+    """The mean wind across the pipe at flight height along the inspected track (e.g. the fan of SP-W).
+
+    Parameters
+    ----------
+    scenario : vs_lib.scenarios.Scenario
+    height : float, optional
+        Height above the pipe axis, m (default ``scenario.start_height``).
+    ax : matplotlib.axes.Axes, optional
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    h = scenario.start_height if height is None else float(height)
+    pipe = scenario.pipeline
+    s = np.linspace(scenario.start_s, pipe.length - scenario.end_margin, 200)
+    p = pipe.point_at(s) + np.array([0.0, 0.0, h])
+    w = scenario.wind.build()
+    mean = getattr(w, "mean_velocity", None)
+    if mean is None:
+        w.reset(np.random.default_rng(0))
+        vel = np.array([w.velocity(0.0, q) for q in p])
+    else:
+        vel = np.array([mean(q) for q in p])
+    if ax is None:
+        ax = Figure(figsize=(7.0, 3.0), layout="constrained").subplots()
+    ax.plot(s, np.linalg.norm(vel, axis=1), color="#1f77b4", label="|mean wind| (m/s)")
+    ax.plot(s, vel[:, 1], color="#d62728", linestyle="--", label="y_W component (m/s)")
+    ax.set_xlabel("arc length along the pipe (m)")
+    ax.set_ylabel("m/s")
+    ax.grid(True, linewidth=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(f"Mean wind at {h:.2f} m above the axis: {scenario.name}", fontsize=10)
+    return ax

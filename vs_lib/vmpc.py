@@ -28,8 +28,18 @@ the cruise, on the yaw-invariant error of
 the reference, which ``Phi_N = Phi`` is not (notebook 09).
 
 Failures: a failed or non-finite solve falls back to the next input of the
-previous (shifted) solution; after ``max_failures`` in a row, to hover
-(``c = m g``, zero rates). Both are counted.
+previous (shifted) solution; after ``max_failures`` in a row, to the safe
+hover. Flying blind is bounded too: ESKF-VMPC holds its last command at most
+``max_hold_s`` without a fresh reliable frame, ESKF-PRE-VMPC flies on
+prediction alone at most ``max_predict_s``; beyond that the safe hover takes
+over until a frame arrives (a burst of lost frames on the small vehicle's
+analog link would otherwise hold a full-thrust command for a second: a
+fly-away). The safe hover is the autopilot's velocity hold: a
+:class:`~vs_lib.commands.VelocityCommand` of zero velocity and yaw rate,
+which brakes and holds position on the state measurements alone, the
+failsafe a PX4 vehicle falls back to (a levelling thrust-and-rates hover
+without velocity feedback keeps whatever climb rate it had). The estimator
+is told the hover input ``c = m g``, zero rates, meanwhile. All are counted.
 """
 
 from __future__ import annotations
@@ -43,7 +53,7 @@ import numpy as np
 from vs_lib import _generated as gen
 from vs_lib import state as S
 from vs_lib.backends import CASADI
-from vs_lib.commands import CtbrCommand
+from vs_lib.commands import CtbrCommand, VelocityCommand
 from vs_lib.eskf import ESKFParams
 from vs_lib.estimation import FeatureEstimator
 from vs_lib.model import GRAVITY
@@ -91,7 +101,14 @@ class VMPCParams:
         Thrust bounds as multiples of ``m g``.
     terrain : TerrainLawParams or None
     max_failures : int
-        Consecutive failed solves before the hover fallback.
+        Consecutive failed solves before the safe hover (>= 1).
+    max_hold_s : float
+        ESKF-VMPC: longest hold of a command without a fresh reliable frame, s
+        (> 0; ours: 0.5 s, 5 frame periods of the small vehicle's camera).
+    max_predict_s : float
+        ESKF-PRE-VMPC: longest flight on feature prediction alone, s (> 0;
+        ours: 2 s, over which the prediction error of notebook 06 stays small).
+
     terminal : str
         ``"paper"``: terminal weight ``Phi_N`` on ``x_o`` (Eq. 22);
         ``"riccati"``: the full Riccati weight of :mod:`vs_lib.terminal` (ours).
@@ -112,6 +129,8 @@ class VMPCParams:
     c_max_g: float = 1.8
     terrain: TerrainLawParams | None = None
     max_failures: int = 5
+    max_hold_s: float = 0.5
+    max_predict_s: float = 2.0
     terminal: str = "paper"
     terminal_margin: float = 0.2
 
@@ -128,6 +147,12 @@ class VMPCParams:
         if not (0 <= self.c_min_g < 1 < self.c_max_g):
             raise ValueError(f"VMPCParams thrust bounds must satisfy 0 <= c_min_g < 1 < c_max_g, "
                              f"got {self.c_min_g}, {self.c_max_g}")
+        if not (isinstance(self.max_failures, int) and self.max_failures >= 1):
+            raise ValueError(f"VMPCParams.max_failures must be an integer >= 1, got {self.max_failures!r}")
+        for name in ("max_hold_s", "max_predict_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"VMPCParams.{name} must be > 0, got {v!r}")
         if self.terminal not in TERMINALS:
             raise ValueError(f"VMPCParams.terminal must be one of {TERMINALS}, got {self.terminal!r}")
         if not (isinstance(self.terminal_margin, (int, float)) and math.isfinite(self.terminal_margin)
@@ -253,15 +278,37 @@ class VMPCController:
         self.n_failures = 0
         self.n_fallback_hover = 0
         self.n_solves = 0
+        self.n_blind_hover_ticks = 0
+        self.n_blind_episodes = 0
+        self._blind = False
+        self._t_fresh = -math.inf
         self._est = None
 
-    def update(self, t, meas, image) -> CtbrCommand:
+    def _safe_hover(self) -> VelocityCommand:
+        """The autopilot's velocity hold (zero velocity and yaw rate); the estimator is told ``c = m g``."""
+        self._u = np.array([0.0, 0.0, 0.0, self._hover])
+        return VelocityCommand(v=np.zeros(3), yaw_rate=0.0)
+
+    def update(self, t, meas, image) -> CtbrCommand | VelocityCommand:
         self._stats = None
         self._stage_cost = math.nan
         est = self.estimator.update(t, meas, image, u=self._u)
         self._est = est
         if est is None:                      # no frame yet: hover
             return CtbrCommand(c=self._hover, omega=np.zeros(3))
+        if est.fresh:
+            self._t_fresh = t
+        elif self._t_fresh == -math.inf:
+            self._t_fresh = t                # the first estimate counts as a frame
+        limit = self.params.max_predict_s if self.prediction else self.params.max_hold_s
+        if t - self._t_fresh > limit:        # flying blind too long: safe hover until a frame arrives
+            self.n_blind_hover_ticks += 1
+            self.n_blind_episodes += int(not self._blind)
+            self._blind = True
+            return self._safe_hover()
+        if self._blind:                      # back from blind flight: the old plan is stale
+            self._blind = False
+            self.ocp.reset()
         if not self.prediction and not est.fresh:
             return CtbrCommand(c=float(self._u[3]), omega=self._u[0:3].copy())
         x0 = np.r_[est.chi, est.v, meas.psi]
@@ -281,7 +328,7 @@ class VMPCController:
             if self._failures >= self.params.max_failures:
                 self.n_fallback_hover += 1
                 self.ocp.reset()
-                self._u = np.array([0.0, 0.0, 0.0, self._hover])
+                return self._safe_hover()
             else:
                 _, U = self.ocp.trajectory()     # the shifted previous plan's first input
                 self._u = U[0].copy()
@@ -296,12 +343,14 @@ class VMPCController:
         out = {"solve_ms": s.time_ms if s else nan, "solve_iter": float(s.iterations) if s else nan,
                "solve_ok": float(s.success) if s else nan, "cost": s.cost if s else nan,
                "stage_cost": self._stage_cost}
-        if e is not None:
-            out.update({"chi_hat_theta": e.chi[0], "chi_hat_r": e.chi[1],
-                        **{f"d_hat_{i}": e.d_hat[i] for i in range(5)}})
+        # the same keys on every tick (the runner fixes the logged keys at the first tick, before any frame)
+        out.update({"chi_hat_theta": e.chi[0] if e is not None else nan,
+                    "chi_hat_r": e.chi[1] if e is not None else nan,
+                    **{f"d_hat_{i}": e.d_hat[i] if e is not None else nan for i in range(5)}})
         return out
 
     def events(self) -> dict:
         return {"solves": self.n_solves, "solver_failures": self.n_failures,
                 "hover_fallbacks": self.n_fallback_hover, "qp_fallbacks": self.ocp.n_qp_fallbacks,
+                "blind_hover_episodes": self.n_blind_episodes, "blind_hover_ticks": self.n_blind_hover_ticks,
                 "frames_rejected": self.estimator.n_rejected}
