@@ -3,8 +3,12 @@
 Prints, for each solver, the median and p95 wall time of one MPC update (the
 OCP solve inside the controller, Python overhead included) and the closed-loop
 RMSEs of theta and r, then the ratio of the medians and the RMSE differences.
+Rows: RTI with the QP data on CasADi's virtual machine (the default), RTI with
+the QP data compiled to C (``OcpOptions(compile_qp=True)``, skipped with
+``--no-compile``; the first run compiles and caches, see vs_lib.compiled), and
+converged IPOPT.
 
-    python benchmarks/mpc_speed.py [--t-max 20] [--qp hpipm] [--repeats 1]
+    python benchmarks/mpc_speed.py [--t-max 20] [--qp hpipm] [--repeats 1] [--no-compile]
 """
 
 from __future__ import annotations
@@ -19,8 +23,9 @@ from vs_lib.ocp import OcpOptions
 from vs_lib.vmpc import VMPCController, VMPCParams
 
 
-def run_once(solver: str, qp: str, t_max: float, seed: int):
-    ctrl = VMPCController(prediction=True, params=VMPCParams(ocp=OcpOptions(solver=solver, qp_solver=qp)))
+def run_once(solver: str, qp: str, t_max: float, seed: int, compile_qp: bool = False):
+    opts = OcpOptions(solver=solver, qp_solver=qp, compile_qp=compile_qp)
+    ctrl = VMPCController(prediction=True, params=VMPCParams(ocp=opts))
     # an offset start (0.3 m beside the pipe, 0.2 rad off its heading) so that there is an
     # error to regulate, then cruise along the default track
     sc = scenarios.paper_sim(t_max=t_max, start_lateral=0.3, start_yaw_offset=0.2)
@@ -35,23 +40,29 @@ def main() -> None:
     ap.add_argument("--t-max", type=float, default=20.0, help="simulated seconds")
     ap.add_argument("--qp", default="hpipm", help="QP solver of the RTI scheme (hpipm, qrqp, osqp)")
     ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--no-compile", action="store_true", help="skip the RTI row with compiled QP data")
     ns = ap.parse_args()
     rows = {}
-    for solver in ("rti", "ipopt"):
+    variants = [("rti", False, f"RTI ({ns.qp})")]
+    if not ns.no_compile:
+        variants.append(("rti", True, f"RTI ({ns.qp}), C"))
+    variants.append(("ipopt", False, "IPOPT (converged)"))
+    for solver, comp, label in variants:
         meds, p95s, ms = [], [], None
         for rep in range(ns.repeats):
-            ms, solve = run_once(solver, ns.qp, ns.t_max, seed=rep)
+            ms, solve = run_once(solver, ns.qp, ns.t_max, seed=rep, compile_qp=comp)
             meds.append(float(np.median(solve)))
             p95s.append(float(np.percentile(solve, 95)))
-        rows[solver] = (statistics.median(meds), statistics.median(p95s), ms)
-        label = f"RTI ({ns.qp})" if solver == "rti" else "IPOPT (converged)"
-        print(f"{label:18s} median {rows[solver][0]:7.2f} ms   p95 {rows[solver][1]:7.2f} ms   "
+        rows[label] = (statistics.median(meds), statistics.median(p95s), ms)
+        print(f"{label:20s} median {rows[label][0]:7.2f} ms   p95 {rows[label][1]:7.2f} ms   "
               f"RMSE theta {ms['rmse_theta']:.5f}   RMSE r {ms['rmse_r']:.5f}   "
               f"solver failures {ms.get('ctrl_solver_failures')}   {len(solve)} solves", flush=True)
-    r, i = rows["rti"], rows["ipopt"]
-    print(f"speed-up of the median: {i[0] / r[0]:.1f}x;  RMSE change RTI vs IPOPT: "
-          f"theta {100 * (r[2]['rmse_theta'] / i[2]['rmse_theta'] - 1):+.1f} %, "
-          f"r {100 * (r[2]['rmse_r'] / i[2]['rmse_r'] - 1):+.1f} %")
+    i = rows["IPOPT (converged)"]
+    for label, r in rows.items():
+        if label.startswith("RTI"):
+            print(f"{label}: speed-up of the median over IPOPT {i[0] / r[0]:.1f}x;  RMSE change vs IPOPT: "
+                  f"theta {100 * (r[2]['rmse_theta'] / i[2]['rmse_theta'] - 1):+.1f} %, "
+                  f"r {100 * (r[2]['rmse_r'] / i[2]['rmse_r'] - 1):+.1f} %")
 
 
 if __name__ == "__main__":

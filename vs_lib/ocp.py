@@ -34,6 +34,10 @@ import casadi as ca
 import numpy as np
 
 
+#: Solver modes of HPIPM's interior-point method (fastest to most robust).
+HPIPM_MODES = ("speed_abs", "speed", "balance", "robust")
+
+
 @dataclasses.dataclass(frozen=True)
 class OcpOptions:
     """Horizon, integration and solver of an OCP.
@@ -56,6 +60,13 @@ class OcpOptions:
         Iteration limit of IPOPT.
     ipopt_tol : float
         IPOPT's tolerance.
+    compile_qp : bool
+        Compile the QP-data function (model, RK4 sensitivities, Gauss-Newton
+        Hessian) to C with the system compiler, cached on disk
+        (:mod:`vs_lib.compiled`); without a working compiler the CasADi
+        virtual machine is used, with a warning. RTI only.
+    hpipm_mode : str
+        HPIPM's solver mode (``"speed_abs"``, ``"speed"``, ``"balance"``, ``"robust"``).
     """
 
     N: int = 20
@@ -66,6 +77,8 @@ class OcpOptions:
     levenberg_marquardt: float = 1e-6
     ipopt_max_iter: int = 200
     ipopt_tol: float = 1e-8
+    compile_qp: bool = False
+    hpipm_mode: str = "robust"
 
     def __post_init__(self):
         if int(self.N) != self.N or self.N < 1:
@@ -78,6 +91,10 @@ class OcpOptions:
             raise ValueError(f"OcpOptions.qp_solver must be 'qrqp', 'osqp' or 'hpipm', got {self.qp_solver!r}")
         if not (math.isfinite(self.levenberg_marquardt) and self.levenberg_marquardt >= 0):
             raise ValueError(f"OcpOptions.levenberg_marquardt must be >= 0, got {self.levenberg_marquardt}")
+        if not isinstance(self.compile_qp, bool):
+            raise ValueError(f"OcpOptions.compile_qp must be True or False, got {self.compile_qp!r}")
+        if self.hpipm_mode not in HPIPM_MODES:
+            raise ValueError(f"OcpOptions.hpipm_mode must be one of {HPIPM_MODES}, got {self.hpipm_mode!r}")
         if int(self.rti_iterations) != self.rti_iterations or self.rti_iterations < 1:
             raise ValueError(f"OcpOptions.rti_iterations must be a whole number >= 1, got {self.rti_iterations}")
 
@@ -172,6 +189,12 @@ class LeastSquaresOcp:
         H = ca.mtimes(Jr.T, Jr) + options.levenberg_marquardt * ca.DM.eye(self.n_w)
         g = ca.mtimes(Jr.T, R)
         self._qp_data = ca.Function("qp_data", [w, p], [H, g, Jg, G], ["w", "p"], ["H", "g", "A", "G"])
+        #: How the QP data are evaluated: "casadi-vm", or from vs_lib.compiled ("compiled", "cached",
+        #: "fallback: ...").
+        self.qp_data_backend = "casadi-vm"
+        if options.compile_qp and options.solver == "rti":
+            from vs_lib.compiled import compiled
+            self._qp_data, self.qp_data_backend = compiled(self._qp_data)
         Hs, As = H.sparsity(), Jg.sparsity()
         qp_opts = {"print_iter": False, "print_header": False, "print_info": False} \
             if options.qp_solver == "qrqp" else {}
@@ -179,7 +202,7 @@ class LeastSquaresOcp:
             qp_opts = {"osqp": {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7, "polish": True}}
         if options.qp_solver == "hpipm":
             qp_opts = {"N": N, "nx": [nx] * (N + 1), "nu": [nu] * N + [0],
-                       "ng": [0] * (N + 1)}
+                       "ng": [0] * (N + 1), "hpipm": {"mode": options.hpipm_mode}}
         self._qp = ca.conic("qp", options.qp_solver, {"h": Hs, "a": As}, qp_opts)
         # a dense active-set fallback for the rare QP the primary solver gives up on
         self._qp_fallback = None if options.qp_solver == "qrqp" else ca.conic(
