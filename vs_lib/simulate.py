@@ -115,6 +115,19 @@ class Log:
                    img_arrived=np.zeros(n, bool), img_chi=nan(2), img_reliable=np.zeros(n, bool),
                    frames_t=np.zeros(0), frames_event=np.zeros(0, dtype=np.int8), diagnostics={})
 
+    def detected_chi_at(self, k: int):
+        """The measured chi (2,) of the newest frame delivered at or before tick ``k``, or None."""
+        upto = self.img_arrived[:k + 1] & np.isfinite(self.img_chi[:k + 1]).all(axis=1)
+        idx = np.flatnonzero(upto)
+        return self.img_chi[idx[-1]].copy() if idx.size else None
+
+    def estimated_chi_at(self, k: int):
+        """The controller's estimate of chi (2,) at tick ``k`` (diagnostics ``chi_hat_*``), or None."""
+        th, r = self.diagnostics.get("chi_hat_theta"), self.diagnostics.get("chi_hat_r")
+        if th is None or r is None or not (np.isfinite(th[k]) and np.isfinite(r[k])):
+            return None
+        return np.array([th[k], r[k]])
+
     def truncate(self, k: int) -> "Log":
         """The first ``k`` ticks (arrays are copied)."""
         out = {}
@@ -167,7 +180,7 @@ def initial_pose(scenario):
     return p, psi
 
 
-def run(scenario, controller, seed: int = 0) -> Result:
+def run(scenario, controller, seed: int = 0, progress=None) -> Result:
     """Fly one mission; see the module docstring for the schedule.
 
     Parameters
@@ -178,11 +191,16 @@ def run(scenario, controller, seed: int = 0) -> Result:
         ``reset`` and ``update``.
     seed : int
         Seeds every random draw of the mission (wind, sensor noise, frame losses).
+    progress : callable, optional
+        ``progress(t, t_max)`` is called about once per simulated second (and
+        at the end), e.g. to move a progress bar; it must not raise.
 
     Returns
     -------
     Result
     """
+    if progress is not None and not callable(progress):
+        raise ValueError(f"progress must be None or a callable progress(t, t_max), got {type(progress).__name__}")
     ctrl = _resolve_controller(controller)
     ctrl_name = controller if isinstance(controller, str) else getattr(ctrl, "name", type(ctrl).__name__)
     seq = np.random.SeedSequence(int(seed))
@@ -239,8 +257,11 @@ def run(scenario, controller, seed: int = 0) -> Result:
     t = 0.0
     k = 0
     phys_step = 0
+    ticks_per_report = max(1, int(round(sc.state_sensor.rate_hz)))
     for k in range(n_ticks):
         t = phys_step * dt_phys
+        if progress is not None and k % ticks_per_report == 0:
+            progress(t, sc.t_max)
         p, v, R, omega, psi = quad.p, quad.v, quad.R, quad.omega, quad.psi
         s, q_axis, tangent, _dist = pipe.nearest(p, s_hint)
         s_hint = s
@@ -330,6 +351,8 @@ def run(scenario, controller, seed: int = 0) -> Result:
             phys_step += 1
         log.cmd_c[k], log.cmd_omega[k] = c_cmd, w_cmd
     wall = time.perf_counter() - wall0
+    if progress is not None:
+        progress(sc.t_max, sc.t_max)
     n = k + 1
     log = log.truncate(n)
     log.frames_t = np.array(frames_t)
