@@ -1,4 +1,4 @@
-"""Command line: ``python -m vs_lib check`` and ``python -m vs_lib reproduce``."""
+"""Command line: ``python -m vs_lib check``, ``python -m vs_lib reproduce`` and ``python -m vs_lib exercises``."""
 
 from __future__ import annotations
 
@@ -39,7 +39,28 @@ def main(argv=None) -> int:
                      help="add the sigma^2 = 0.001 measurement noise to IBVS and IBVS-MPC too")
     rep.add_argument("--dask", metavar="ADDRESS", default=None,
                      help="run on the Dask scheduler at ADDRESS (e.g. tcp://host:8786) instead of local processes")
+    exs = sub.add_parser("exercises", help="instructor check: every exercise's reference solution through its checker",
+                         description="Run each exercise's reference solution through its checker (the answers "
+                                     "VS_INSTRUCTOR=1 puts into the notebooks) and list the exercises.")
+    exs.add_argument("keys", nargs="*", help="exercises to check (default: all)")
+    exs.add_argument("--list", action="store_true", help="only list the exercises and their statements")
     ns = parser.parse_args(argv)
+    if ns.command == "exercises":
+        from vs_lib import exercises
+        if ns.list:
+            for k, e in exercises.REGISTRY.items():
+                print(f"{k:20s} {e.notebook:30s} {e.topic}: {e.statement}")
+            return 0
+        try:
+            results = exercises.instructor_check(ns.keys or None)
+        except ValueError as exc:
+            print(exc, file=sys.stderr)
+            return 2
+        for fb in results:
+            print(fb)
+        n_ok = sum(fb.passed for fb in results)
+        print(f"{n_ok}/{len(results)} reference solutions pass their checks")
+        return 0 if n_ok == len(results) else 1
     if ns.command == "check":
         from vs_lib.check import report
         text, ok = report(regenerate=not ns.no_regenerate)
