@@ -5,9 +5,10 @@ Design
 1. **Row bands.** The image is read only on horizontal bands of
    ``2 band_half_rows + 1`` rows: ``n_fit_bands`` bands spread evenly over the
    image height plus one band on each feature row of
-   :class:`vs_lib.features.FeatureRows`. Each band is collapsed to one
+   :class:`vs_lib.features.FeatureRows`. Black rows (lost by an analog link)
+   are replaced by the nearest received row; each band is collapsed to one
    profile by the per-column median of its rows (which removes isolated
-   impulses and a lost row) and smoothed along the row with a Gaussian of
+   impulses and a repeated row) and smoothed along the row with a Gaussian of
    ``blur_sigma_px``.
 2. **Edge candidates.** Seen from above, the pipe crosses every row, and its
    two boundaries are the strongest edges of opposite sign across the row:
@@ -41,7 +42,7 @@ Design
    (almost) no support (fewer than ``min_inliers // 2`` bands) and the found
    one's bright side runs out of the image within ``max_width_px``, the pipe is
    taken to be partly outside the image (status ``"partial"``, reliable, no
-   chi). Anything else is
+   chi) if the image also stays pipe-bright from that boundary to the border. Anything else is
    flagged ``reliable = False`` with the reason, the view gets status
    ``"none"`` and no feature: an unreliable detection never carries a chi.
 
@@ -73,6 +74,8 @@ NOT_PARALLEL = "boundaries not parallel"
 BAD_WIDTH = "implausible width"
 #: Smallest separation of the three RANSAC samples in w = (v - H/2)/(H/2).
 MIN_SAMPLE_SEPARATION = 0.1
+#: Width of the grey-level strips of the lone-boundary check and their gap from the boundary, px.
+STRIP_PX, STRIP_GAP_PX = 10, 4
 #: Largest band size (2 band_half_rows + 1) handled.
 MAX_BAND_HALF_ROWS = 4
 
@@ -130,6 +133,9 @@ class DetectorParams:
         ``0 < min_width_px < max_width_px``.
     max_width_ratio : float
         Largest ratio between the widths on the two feature rows, >= 1.
+    lost_row_level : float
+        Rows whose mean grey level is below this are taken as lost (black)
+        and replaced by the nearest received row, in [0, 1) (0 = off).
     pipe_brighter : bool
         True if the pipe looks brighter than the ground (the left boundary is
         a dark-to-bright edge); False for a darker pipe.
@@ -155,6 +161,7 @@ class DetectorParams:
     min_width_px: float = 20.0
     max_width_px: float = 2000.0
     max_width_ratio: float = 1.6
+    lost_row_level: float = 0.02
     pipe_brighter: bool = True
     seed: int = 0
 
@@ -167,14 +174,14 @@ class DetectorParams:
                 raise ValueError(f"{name}.{field} must be an integer in [{lo}, {hi}], got {v!r}")
             object.__setattr__(self, field, int(v))
 
-        def real(field, lo, hi, lo_open=False, unit=""):
+        def real(field, lo, hi, lo_open=False, unit="", hi_open=False):
             v = getattr(self, field)
             try:
                 f = float(v)
             except (TypeError, ValueError):
                 f = math.nan
-            if not (math.isfinite(f) and (lo < f if lo_open else lo <= f) and f <= hi):
-                rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]"
+            if not (math.isfinite(f) and (lo < f if lo_open else lo <= f) and (f < hi if hi_open else f <= hi)):
+                rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
                 raise ValueError(f"{name}.{field} must lie in {rng}{unit}, got {v!r}")
             object.__setattr__(self, field, f)
 
@@ -190,12 +197,13 @@ class DetectorParams:
         integer("refine_iterations", 0, 10)
         integer("min_inliers", 3, self.n_fit_bands + 2)
         integer("min_inliers_near_row", 0, self.min_inliers)
-        real("near_row_px", 0.0, math.inf, lo_open=True, unit=" px")
+        real("near_row_px", 0.0, math.inf, lo_open=True, unit=" px", hi_open=True)
         real("max_angle_deg", 0.0, 90.0, lo_open=True, unit=" deg")
-        real("min_width_px", 0.0, math.inf, lo_open=True, unit=" px")
+        real("min_width_px", 0.0, math.inf, lo_open=True, unit=" px", hi_open=True)
         real("max_width_px", self.min_width_px, math.inf, lo_open=True,
-             unit=" px (above min_width_px)")
-        real("max_width_ratio", 1.0, math.inf, unit="")
+             unit=" px (above min_width_px)", hi_open=True)
+        real("max_width_ratio", 1.0, math.inf, hi_open=True)
+        real("lost_row_level", 0.0, 1.0, hi_open=True)
         if not isinstance(self.pipe_brighter, (bool, np.bool_)):
             raise ValueError(f"{name}.pipe_brighter must be True or False, got {self.pipe_brighter!r}")
         object.__setattr__(self, "pipe_brighter", bool(self.pipe_brighter))
@@ -270,10 +278,25 @@ def _median_rows(stack: np.ndarray) -> np.ndarray:
     return np.median(stack, axis=0)
 
 
-def _profiles(image: np.ndarray, bands: np.ndarray, params: DetectorParams) -> np.ndarray:
-    """Smoothed band profiles (B, W), float32."""
+def _profiles(image: np.ndarray, bands: np.ndarray, params: DetectorParams):
+    """Smoothed band profiles (B, W), float32, or None when every row is lost.
+
+    Rows whose mean grey level is below ``params.lost_row_level`` (black lost
+    rows) are replaced by the nearest received row before the median.
+    """
     h = params.band_half_rows
-    idx = np.clip(bands[None, :] + np.arange(-h, h + 1)[:, None], 0, image.shape[0] - 1)   # (K, B)
+    H = image.shape[0]
+    idx = np.clip(bands[None, :] + np.arange(-h, h + 1)[:, None], 0, H - 1)   # (K, B)
+    if params.lost_row_level > 0.0:
+        received = np.flatnonzero(image.mean(axis=1) >= params.lost_row_level)
+        if received.size == 0:
+            return None
+        if received.size == 1:
+            idx = np.full_like(idx, received[0])
+        elif received.size < H:
+            j = np.clip(np.searchsorted(received, idx), 1, received.size - 1)
+            above, below = received[j - 1], received[j]
+            idx = np.where(np.abs(idx - above) <= np.abs(below - idx), above, below)
     prof = _median_rows(image[idx])
     if not params.pipe_brighter:
         prof = 1.0 - prof
@@ -379,13 +402,22 @@ def _check_inputs(image, camera, rows, D, params, rng):
     return img.astype(np.float32, copy=False)
 
 
-def _unreliable(reason, edges, lines, curves, n_inl, edge_x=None):
-    nan2 = np.full(2, np.nan)
-    view = PipelineView(edge_x=_frozen(np.full((2, 2), np.nan) if edge_x is None else edge_x),
-                        eta1=_frozen(nan2), eta2=_frozen(nan2), rho=math.nan, rho_f=math.nan,
-                        z=_frozen(nan2), chi=_frozen(nan2), status=NONE)
-    return Detection(view=view, reliable=False, reason=reason, edges_px=edges, lines_px=_frozen(lines),
-                     curves_px=_frozen(curves), n_inliers=_frozen(n_inl, dtype=int))
+def _no_feature(edge_x: np.ndarray, status: str) -> PipelineView:
+    """A view without midline, widths, depths or chi (NaN), as ``observe_pipeline`` gives for non-full views."""
+    nan2 = _frozen(np.full(2, np.nan))
+    return PipelineView(edge_x=_frozen(edge_x), eta1=nan2, eta2=nan2, rho=math.nan, rho_f=math.nan, z=nan2,
+                        chi=nan2, status=status)
+
+
+def _full_view(x_feat: np.ndarray, widths: np.ndarray, v_feat: np.ndarray, camera: Camera, D: float):
+    """The full view from the edges ``x_feat[row, side]`` (normalized) and the widths (px) on the rows."""
+    y_feat = (v_feat - camera.cv) / camera.fv
+    eta1 = np.array([x_feat[CENTER].mean(), y_feat[CENTER]])
+    eta2 = np.array([x_feat[FRONT].mean(), y_feat[FRONT]])
+    rho, rho_f = float(widths[CENTER]), float(widths[FRONT])
+    z = np.array([depth_from_width(rho, float(D), camera.fu), depth_from_width(rho_f, float(D), camera.fu)])
+    return PipelineView(edge_x=_frozen(x_feat), eta1=_frozen(eta1), eta2=_frozen(eta2), rho=rho, rho_f=rho_f,
+                        z=_frozen(z), chi=_frozen(line_feature(eta1, eta2)), status=FULL)
 
 
 def detect(image, camera: Camera, rows: FeatureRows, D: float, params: DetectorParams | None = None,
@@ -417,90 +449,104 @@ def detect(image, camera: Camera, rows: FeatureRows, D: float, params: DetectorP
     if rng is None:
         rng = np.random.default_rng(params.seed)
     H, W = img.shape
-    v_feat = np.array([rows.center, rows.front])                          # [CENTER, FRONT]
+    half = 0.5 * H
+    v_feat = np.array([rows.center, rows.front])                          # [CENTER, FRONT], px
+    w_feat = (v_feat - half) / half
     bands = _band_rows(H, v_feat, params)
     prof = _profiles(img, bands, params)
+    empty = _frozen(np.zeros((0, 2)))
+    nan23 = np.full((2, 3), np.nan)
+
+    def result(view, reason="", edges=(empty, empty), lines=nan23, curves=nan23, n_inl=np.zeros(2, dtype=int)):
+        return Detection(view=view, reliable=not reason, reason=reason, edges_px=tuple(edges),
+                         lines_px=_frozen(lines), curves_px=_frozen(curves), n_inliers=_frozen(n_inl, dtype=int))
+
+    if prof is None:
+        return result(_no_feature(np.full((2, 2), np.nan), NONE), NO_PIPE)
     grad = np.zeros_like(prof)
     grad[:, 1:-1] = 0.5 * (prof[:, 2:] - prof[:, :-2])
-    half = 0.5 * H
-    w_feat = (v_feat - half) / half
 
-    fits, edges = [], []
-    coeffs_all = np.full((2, 3), np.nan)
+    # 1. Fit each boundary; read it on the feature rows.
+    fits, edges = [None, None], [empty, empty]
+    curves, lines = nan23.copy(), nan23.copy()
+    u_feat = np.full((2, 2), np.nan)                                      # [row, side], px
     n_inl = np.zeros(2, dtype=int)
     near_ok = np.zeros(2, dtype=bool)
     for side, sign in ((LEFT, 1.0), (RIGHT, -1.0)):
         u, v, band, strength = _candidates(sign * grad, bands, params)
         fit = _fit_boundary(u, (v - half) / half, band, strength, params, rng) if u.size else None
         if fit is None:
-            fits.append(None)
-            edges.append(_frozen(np.zeros((0, 2))))
             continue
         c, inl = fit
-        fits.append(c)
-        edges.append(_frozen(np.stack([u[inl], v[inl]], axis=1)))
+        fits[side] = c
+        edges[side] = _frozen(np.stack([u[inl], v[inl]], axis=1))
         n_inl[side] = int(inl.sum())
-        near = [int(np.sum(np.abs(v[inl] - vf) <= params.near_row_px)) for vf in v_feat]
-        near_ok[side] = min(near) >= params.min_inliers_near_row
-        coeffs_all[side] = _poly_in_v(c, half)
-    edges = tuple(edges)
-
-    u_feat = np.full((2, 2), np.nan)                                      # [row, side], px
-    lines = np.full((2, 3), np.nan)
-    for side, c in enumerate(fits):
-        if c is None:
-            continue
+        near_ok[side] = min(int(np.sum(np.abs(v[inl] - vf) <= params.near_row_px)) for vf in v_feat) \
+            >= params.min_inliers_near_row
+        curves[side] = _poly_in_v(c, half)
         u_feat[:, side] = _design(w_feat) @ c
         l = np.cross([u_feat[CENTER, side], v_feat[CENTER], 1.0], [u_feat[FRONT, side], v_feat[FRONT], 1.0])
         lines[side] = l / math.hypot(l[0], l[1])
-
-    found = (n_inl >= params.min_inliers) & near_ok
-    if not found.any():
-        return _unreliable(NO_PIPE if n_inl.max() < params.min_inliers else FEW_INLIERS,
-                           edges, lines, coeffs_all, n_inl)
+    fitted = dict(edges=edges, lines=lines, curves=curves, n_inl=n_inl)
+    nothing = _no_feature(np.full((2, 2), np.nan), NONE)
     x_feat = (u_feat - camera.cu) / camera.fu
     inside = (u_feat >= 0.0) & (u_feat <= W)
+
+    # 2. Which boundaries are found.
+    found = (n_inl >= params.min_inliers) & near_ok
+    if not found.any():
+        return result(nothing, NO_PIPE if n_inl.max() < params.min_inliers else FEW_INLIERS, **fitted)
     if not found.all():
         # One boundary: the pipe may run out of the image on its bright side.
         side = int(np.flatnonzero(found)[0])
-        u_s = u_feat[:, side]
-        room = (W - u_s) if side == LEFT else u_s                         # px from the edge to the border
-        other_empty = n_inl[1 - side] < params.min_inliers // 2
-        if other_empty and inside[:, side].all() and np.all(room < params.max_width_px):
+        room = (W - u_feat[:, side]) if side == LEFT else u_feat[:, side]   # px from the edge to the border
+        if (n_inl[1 - side] < params.min_inliers // 2 and inside[:, side].all()
+                and np.all(room < params.max_width_px) and _bright_to_border(prof, bands, fits[side], half, side)):
             edge_x = np.full((2, 2), np.nan)
             edge_x[:, side] = x_feat[:, side]
-            nan2 = np.full(2, np.nan)
-            view = PipelineView(edge_x=_frozen(edge_x), eta1=_frozen(nan2), eta2=_frozen(nan2), rho=math.nan,
-                                rho_f=math.nan, z=_frozen(nan2), chi=_frozen(nan2), status=PARTIAL)
-            return Detection(view=view, reliable=True, reason="", edges_px=edges, lines_px=_frozen(lines),
-                             curves_px=_frozen(coeffs_all), n_inliers=_frozen(n_inl, dtype=int))
-        return _unreliable(FEW_INLIERS, edges, lines, coeffs_all, n_inl)
+            return result(_no_feature(edge_x, PARTIAL), **fitted)
+        return result(nothing, FEW_INLIERS, **fitted)
 
-    # Both boundaries: parallel enough, plausible widths.
+    # 3. Both boundaries: parallel enough, plausible widths.
     w_mid = float(np.mean(w_feat))
     slopes = [(fits[s][1] + 2.0 * fits[s][2] * w_mid) / half for s in (LEFT, RIGHT)]   # du/dv
-    angle = abs(math.degrees(math.atan(slopes[LEFT]) - math.atan(slopes[RIGHT])))
-    if angle > params.max_angle_deg:
-        return _unreliable(NOT_PARALLEL, edges, lines, coeffs_all, n_inl)
+    if abs(math.degrees(math.atan(slopes[LEFT]) - math.atan(slopes[RIGHT]))) > params.max_angle_deg:
+        return result(nothing, NOT_PARALLEL, **fitted)
     widths = u_feat[:, RIGHT] - u_feat[:, LEFT]                            # [CENTER, FRONT], px
     if not (np.all(widths >= params.min_width_px) and np.all(widths <= params.max_width_px)
             and widths.max() <= params.max_width_ratio * widths.min()):
-        return _unreliable(BAD_WIDTH, edges, lines, coeffs_all, n_inl)
+        return result(nothing, BAD_WIDTH, **fitted)
     if not inside.all():
-        nan2 = np.full(2, np.nan)
-        view = PipelineView(edge_x=_frozen(np.where(inside, x_feat, np.nan)), eta1=_frozen(nan2),
-                            eta2=_frozen(nan2), rho=math.nan, rho_f=math.nan, z=_frozen(nan2),
-                            chi=_frozen(nan2), status=PARTIAL)
-    else:
-        y_feat = (v_feat - camera.cv) / camera.fv
-        eta1 = np.array([x_feat[CENTER].mean(), y_feat[CENTER]])
-        eta2 = np.array([x_feat[FRONT].mean(), y_feat[FRONT]])
-        rho, rho_f = float(widths[CENTER]), float(widths[FRONT])
-        z = np.array([depth_from_width(rho, float(D), camera.fu), depth_from_width(rho_f, float(D), camera.fu)])
-        view = PipelineView(edge_x=_frozen(x_feat), eta1=_frozen(eta1), eta2=_frozen(eta2), rho=rho, rho_f=rho_f,
-                            z=_frozen(z), chi=_frozen(line_feature(eta1, eta2)), status=FULL)
-    return Detection(view=view, reliable=True, reason="", edges_px=edges, lines_px=_frozen(lines),
-                     curves_px=_frozen(coeffs_all), n_inliers=_frozen(n_inl, dtype=int))
+        return result(_no_feature(np.where(inside, x_feat, np.nan), PARTIAL), **fitted)
+    return result(_full_view(x_feat, widths, v_feat, camera, D), **fitted)
+
+
+def _bright_to_border(prof: np.ndarray, bands: np.ndarray, c: np.ndarray, half: float, side: int) -> bool:
+    """Whether the image stays pipe-bright from a lone boundary to the border on its bright side.
+
+    On each band, compares the mean grey level of a strip of ``STRIP_PX``
+    at the border (bright side) with strips just inside (bright) and just
+    outside (dark) the boundary; true when, over the bands, the median border
+    level is nearer the bright level than the dark one. A pipe whose second
+    edge is inside the image but was missed fails: its border strip is ground.
+    """
+    W = prof.shape[1]
+    u = np.rint(_design((bands - half) / half) @ c).astype(int)
+    sign = 1 if side == LEFT else -1
+    gap, n = STRIP_GAP_PX, STRIP_PX
+    lev = []
+    for k, uk in enumerate(u):
+        bright = (uk + sign * gap, uk + sign * (gap + n))
+        dark = (uk - sign * gap, uk - sign * (gap + n))
+        border = (W - n, W) if side == LEFT else (0, n)
+        spans = [tuple(sorted(sp)) for sp in (bright, dark)] + [border]
+        if any(lo < 0 or hi > W for lo, hi in spans):
+            continue
+        lev.append([float(prof[k, lo:hi].mean()) for lo, hi in spans])
+    if not lev:
+        return False
+    b, d, e = np.median(np.array(lev), axis=0)
+    return bool(b > d and e - d > 0.5 * (b - d))
 
 
 def _poly_in_v(c: np.ndarray, half: float) -> np.ndarray:

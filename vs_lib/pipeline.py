@@ -427,6 +427,19 @@ class Pipeline:
         segs = [Segment(length=1.9), Segment(length=1.2, turn_deg=100.0), Segment(length=1.9)]
         return cls.from_segments(segs, D=0.2, ds=0.01, inspected=(0.5, 4.5), name="cf_bend")
 
+    def pose_above(self, s: float, height: float, lateral: float = 0.0, yaw_offset: float = 0.0):
+        """A level body pose ``height`` m above the axis at arc length ``s``, ``lateral`` m to the left of it,
+        heading along the pipe plus ``yaw_offset`` rad: ``(p_WB (3,), R_WB (3, 3))``."""
+        from vs_lib.geometry import rotation_wb
+
+        s = float(s)
+        if not (math.isfinite(s) and 0.0 <= s <= self.length):
+            raise ValueError(f"s must be an arc length in [0, {self.length:g}] m, got {s}")
+        heading = self.heading_at(s)
+        left = np.array([-math.sin(heading), math.cos(heading), 0.0])
+        p = self.point_at(s) + np.array([0.0, 0.0, float(height)]) + float(lateral) * left
+        return p, rotation_wb((0.0, 0.0, heading + float(yaw_offset)))
+
     # ------------------------------------------------------------ properties
     @property
     def sample_spacing(self) -> float:

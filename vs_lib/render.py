@@ -235,7 +235,7 @@ def _pixel_grid(camera: Camera):
     return x, y, r2
 
 
-@functools.lru_cache(maxsize=4)
+@functools.lru_cache(maxsize=2)
 def _texture_pattern(seed: int) -> np.ndarray:
     """Tileable pattern ``tau`` (TEXTURE_SIZE, TEXTURE_SIZE) in [-1, 1], float32.
 
@@ -257,7 +257,7 @@ def _texture_pattern(seed: int) -> np.ndarray:
     return out
 
 
-@functools.lru_cache(maxsize=8)
+@functools.lru_cache(maxsize=4)
 def _ground_texture(seed: int, albedo: float, contrast: float, shade: float) -> np.ndarray:
     """Shaded ground grey level per texel, flattened (TEXTURE_SIZE**2,), float32.
 
@@ -283,8 +283,9 @@ class _Pieces:
 
 
 @functools.lru_cache(maxsize=4)
-def _pipe_pieces(pipeline: Pipeline) -> _Pieces:
-    a, b = pipeline.pieces()
+def _pipe_pieces(pipeline: Pipeline, max_piece_length: float | None) -> _Pieces:
+    """The pipeline's axis pieces with collinear runs merged and mitre planes at the joints (cached)."""
+    a, b = pipeline.pieces() if max_piece_length is None else pipeline.pieces(max_piece_length)
     seg = b - a
     lengths = np.linalg.norm(seg, axis=1)
     dirs = seg / lengths[:, None]
@@ -356,9 +357,9 @@ def _image_boxes(corners_C: np.ndarray, camera: Camera) -> np.ndarray:
     return boxes.astype(int)
 
 
-def _draw_pipe(img, zbuf, camera, p_WC, R_WC, pipeline, s_hint, params, height):
+def _draw_pipe(img, zbuf, camera, p_WC, R_WC, pipeline, s_hint, params, height, max_piece_length):
     """Ray-cast the pipe pieces near ``s_hint`` into ``img`` where they are nearer than ``zbuf``."""
-    pieces = _pipe_pieces(pipeline)
+    pieces = _pipe_pieces(pipeline, max_piece_length)
     lo, hi, s_lo, s_hi = _window(pieces, s_hint, pipeline.D, height)
     if hi <= lo:
         return
@@ -494,7 +495,8 @@ def _degrade(img, params: RenderParams, rng: np.random.Generator, t: float) -> n
 
 
 def render(camera: Camera, p_WB, R_WB, pipeline: Pipeline, s_hint: float, params: RenderParams,
-           rng: np.random.Generator | None = None, t: float = 0.0) -> np.ndarray:
+           rng: np.random.Generator | None = None, t: float = 0.0, *,
+           max_piece_length: float | None = None) -> np.ndarray:
     """Grey image of the pipe and the ground seen by the onboard camera.
 
     Parameters
@@ -518,6 +520,13 @@ def render(camera: Camera, p_WB, R_WB, pipeline: Pipeline, s_hint: float, params
         ``params`` asks for any of them.
     t : float
         Time of the frame, s (moves the rolling bars).
+    max_piece_length : float, optional
+        Length of the straight axis pieces, m (> 0), passed to
+        :meth:`~vs_lib.pipeline.Pipeline.pieces`; default that method's
+        default, the pieces the simulator's exact views use. A tight bend
+        seen from close by (``Pipeline.cf_bend`` with the small camera) shows
+        the kinks between 0.25 m pieces; pass e.g. 0.02 m there (and compute
+        the exact view with the same pieces).
 
     Returns
     -------
@@ -537,6 +546,10 @@ def render(camera: Camera, p_WB, R_WB, pipeline: Pipeline, s_hint: float, params
     t = float(t)
     if not math.isfinite(t):
         raise ValueError(f"t must be a finite time in s, got {t}")
+    if max_piece_length is not None:
+        max_piece_length = float(max_piece_length)
+        if not (math.isfinite(max_piece_length) and max_piece_length > 0):
+            raise ValueError(f"max_piece_length must be None or a length > 0 m, got {max_piece_length}")
     random = params.noise_std > 0 or params.salt_pepper_prob > 0 or params.row_loss_prob > 0
     if random and not isinstance(rng, np.random.Generator):
         raise ValueError("rng must be a numpy.random.Generator when params has noise, impulses or lost rows, "
@@ -545,5 +558,6 @@ def render(camera: Camera, p_WB, R_WB, pipeline: Pipeline, s_hint: float, params
     p_WC, R_WC = camera.pose_in_world(p_WB, R_WB)
     ground_z = float(pipeline.ground_height(p_WB[:2], s_hint))
     img, zbuf = _draw_ground(camera, p_WC, R_WC, ground_z, params)
-    _draw_pipe(img, zbuf, camera, p_WC, R_WC, pipeline, s_hint, params, float(p_WC[2] - ground_z))
+    _draw_pipe(img, zbuf, camera, p_WC, R_WC, pipeline, s_hint, params, float(p_WC[2] - ground_z),
+               max_piece_length)
     return _degrade(img, params, rng, t)

@@ -35,6 +35,10 @@ def height_for_width(camera: Camera, D: float, rho_d: float) -> float:
     return d - float(camera.t_BC[2])
 
 
+#: How detections are made: the exact silhouette, or rendered images and the detector.
+VISION_MODES = ("silhouette", "image")
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Scenario:
     """One inspection mission.
@@ -81,6 +85,14 @@ class Scenario:
         Horizontal distance from the axis beyond which the vehicle has left the pipe, m (> 0).
     metrics_start_s : float
         RMSEs are computed from this time on, s (>= 0).
+    vision_mode : str
+        ``"silhouette"``: detections are the exact silhouette on the feature
+        rows; ``"image"``: rendered camera images read by the detector
+        (:mod:`vs_lib.render`, :mod:`vs_lib.detector`).
+    render : vs_lib.render.RenderParams or None
+        Image appearance and degradations in image mode (None: ``RenderParams.clean()``).
+    detector : vs_lib.detector.DetectorParams or None
+        Detector settings in image mode (None: the defaults).
     """
 
     name: str
@@ -104,6 +116,9 @@ class Scenario:
     lost_timeout_s: float = 1.0
     max_lateral_m: float = 3.0
     metrics_start_s: float = 0.0
+    vision_mode: str = "silhouette"
+    render: object = None
+    detector: object = None
 
     def __post_init__(self):
         def positive(name, unit):
@@ -138,6 +153,14 @@ class Scenario:
             raise ValueError(f"Scenario.end_margin must be >= 0 m, got {self.end_margin}")
         if not self.metrics_start_s >= 0:
             raise ValueError(f"Scenario.metrics_start_s must be >= 0 s, got {self.metrics_start_s}")
+        if self.vision_mode not in VISION_MODES:
+            raise ValueError(f"Scenario.vision_mode must be one of {VISION_MODES}, got {self.vision_mode!r}")
+        if self.render is not None and type(self.render).__name__ != "RenderParams":
+            raise ValueError(f"Scenario.render must be None or a vs_lib.render.RenderParams, got "
+                             f"{type(self.render).__name__}")
+        if self.detector is not None and type(self.detector).__name__ != "DetectorParams":
+            raise ValueError(f"Scenario.detector must be None or a vs_lib.detector.DetectorParams, got "
+                             f"{type(self.detector).__name__}")
         if not callable(getattr(self.wind, "build", None)):
             raise ValueError(f"Scenario.wind must be wind parameters with build() (vs_lib.wind), got "
                              f"{type(self.wind).__name__}")

@@ -8,7 +8,13 @@ Schedule (all rates from the scenario):
 * physics at ``scenario.physics_hz`` (>= 500 Hz): wind and the plant's rate
   loop, motors and rigid body (:class:`vs_lib.quadrotor.Quadrotor`);
 * camera captures at ``camera_sensor.rate_hz`` on the physics grid (a frame
-  shows the pipe as it is at that physics step), delivered after the latency;
+  shows the pipe as it is at that physics step), delivered after the latency.
+  With ``scenario.vision_mode == "silhouette"`` the detection is the exact
+  silhouette on the feature rows (:func:`vs_lib.vision.observe_pipeline`);
+  with ``"image"`` the camera image is rendered (:func:`vs_lib.render.render`)
+  and the detector reads it (:func:`vs_lib.detector.detect`); an unreliable
+  detection delivers nothing (its event is "not visible"). The camera
+  sensor's own noise, dropouts and outliers apply on top in both modes;
 * state measurements and the controller at ``state_sensor.rate_hz`` (the
   "tick"). The controller gets the newest frame that has arrived since the
   previous tick, or ``None``; its command is held over the physics steps of
@@ -204,7 +210,9 @@ def run(scenario, controller, seed: int = 0, progress=None) -> Result:
     ctrl = _resolve_controller(controller)
     ctrl_name = controller if isinstance(controller, str) else getattr(ctrl, "name", type(ctrl).__name__)
     seq = np.random.SeedSequence(int(seed))
-    rng_wind, rng_state, rng_cam, rng_ctrl = (np.random.default_rng(s) for s in seq.spawn(4))
+    # children 0-3 as before image mode existed (same streams), 4-5 for the renderer and the detector
+    rng_wind, rng_state, rng_cam, rng_ctrl, rng_render, rng_detect = (np.random.default_rng(s)
+                                                                       for s in seq.spawn(6))
 
     sc = scenario
     pipe = sc.pipeline
@@ -234,6 +242,19 @@ def run(scenario, controller, seed: int = 0, progress=None) -> Result:
         hi = np.searchsorted(s_pieces, s + window_ahead)
         lo, hi = max(0, lo - 1), max(hi, lo + 1)
         return observe_pipeline(sc.camera, p, R, a_all[lo:hi], b_all[lo:hi], pipe.D, sc.rows)
+
+    if sc.vision_mode == "image":
+        from vs_lib.detector import DetectorParams, detect
+        from vs_lib.render import RenderParams, render
+        render_params = sc.render if sc.render is not None else RenderParams.clean()
+        detector_params = sc.detector if sc.detector is not None else DetectorParams()
+
+    def camera_view(t_cap, p, R, s, exact=None):
+        """What the camera's detection sees: the exact silhouette, or the detector on a rendered image."""
+        if sc.vision_mode != "image":
+            return exact if exact is not None else view_at(p, R, s)
+        img = render(sc.camera, p, R, pipe, min(max(s, 0.0), pipe.length), render_params, rng_render, t_cap)
+        return detect(img, sc.camera, sc.rows, pipe.D, detector_params, rng_detect).view
 
     dt_tick = 1.0 / sc.state_sensor.rate_hz
     n_sub = int(round(sc.physics_hz * dt_tick))
@@ -303,7 +324,7 @@ def run(scenario, controller, seed: int = 0, progress=None) -> Result:
         meas = state_sensor.measure(t, p, v, psi, omega)
         if t >= next_capture - 1e-9:       # a frame captured on the tick itself can arrive at once
             frames_t.append(t)
-            frames_ev.append(cam_sensor.capture(t, view))
+            frames_ev.append(cam_sensor.capture(t, camera_view(t, p, R, s, view)))
             next_capture += cam_period
         img = cam_sensor.deliver(t)
         if img is not None:
@@ -341,7 +362,7 @@ def run(scenario, controller, seed: int = 0, progress=None) -> Result:
                                                  omega=qw, dt=n_ap * dt_phys)
             if i_sub > 0 and tp >= next_capture - 1e-9:
                 pp, RR = quad.p, quad.R
-                ev = cam_sensor.capture(tp, view_at(pp, RR, s))
+                ev = cam_sensor.capture(tp, camera_view(tp, pp, RR, s))
                 frames_t.append(tp)
                 frames_ev.append(ev)
                 next_capture += cam_period
