@@ -9,7 +9,6 @@ from vs_lib.camera import Camera
 from vs_lib.detector import (BAD_WIDTH, FEW_INLIERS, NO_PIPE, NOT_PARALLEL, Detection, DetectorParams,
                              detect)
 from vs_lib.features import FeatureRows
-from vs_lib.geometry import rotation_wb
 from vs_lib.pipeline import Pipeline
 from vs_lib.render import LOST_BLACK, RenderParams, render
 from vs_lib.scenarios import height_for_width
@@ -25,21 +24,9 @@ WRONG_THETA, WRONG_R = 0.03, 0.03   # a reliable "full" chi off by more than thi
 MAX_CONFIDENT_WRONG = 0.05          # largest share of confident-wrong frames on degraded images
 
 
-@pytest.fixture(scope="module")
-def track():
-    return Pipeline.paper_sim_track()
-
-
-@pytest.fixture(scope="module")
-def cam():
-    return Camera.paper_sim()
-
-
 def pose(pipe, cam, s, lateral=0.0, yaw=0.0, roll=0.0, pitch=0.0, height_scale=1.0):
     h = height_for_width(cam, pipe.D, RHO_D) * height_scale
-    psi = pipe.heading_at(s)
-    p = pipe.point_at(s) + lateral * np.array([-math.sin(psi), math.cos(psi), 0.0]) + np.array([0.0, 0.0, h])
-    return p, rotation_wb((roll, pitch, psi + yaw))
+    return pipe.pose_above(s, h, lateral=lateral, yaw_offset=yaw, roll=roll, pitch=pitch)
 
 
 def truth_and_detection(cam, pipe, s, params=RenderParams.clean(), seed=0, det_params=None, piece=None, **kw):

@@ -7,7 +7,6 @@ import pytest
 
 from vs_lib.camera import Camera
 from vs_lib.features import FeatureRows
-from vs_lib.geometry import rotation_wb
 from vs_lib.pipeline import Pipeline
 from vs_lib.render import LOST_BLACK, RenderParams, render
 from vs_lib.scenarios import height_for_width
@@ -17,22 +16,10 @@ RHO_D = 300.0        # desired apparent width that sets the flying height, px
 EDGE_TOL_PX = 1.5    # rendered silhouette vs the exact one on the feature rows, px
 
 
-@pytest.fixture(scope="module")
-def track():
-    return Pipeline.paper_sim_track()
-
-
-@pytest.fixture(scope="module")
-def cam():
-    return Camera.paper_sim()
-
-
 def pose(pipe, cam, s, lateral=0.0, yaw=0.0, roll=0.0, pitch=0.0, height_scale=1.0):
     """Body pose over station ``s``: offset sideways, yawed and tilted relative to the pipe."""
     h = height_for_width(cam, pipe.D, RHO_D) * height_scale
-    psi = pipe.heading_at(s)
-    p = pipe.point_at(s) + lateral * np.array([-math.sin(psi), math.cos(psi), 0.0]) + np.array([0.0, 0.0, h])
-    return p, rotation_wb((roll, pitch, psi + yaw))
+    return pipe.pose_above(s, h, lateral=lateral, yaw_offset=yaw, roll=roll, pitch=pitch)
 
 
 def pipe_mask_edges(img, row, threshold):

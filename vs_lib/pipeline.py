@@ -427,9 +427,11 @@ class Pipeline:
         segs = [Segment(length=1.9), Segment(length=1.2, turn_deg=100.0), Segment(length=1.9)]
         return cls.from_segments(segs, D=0.2, ds=0.01, inspected=(0.5, 4.5), name="cf_bend")
 
-    def pose_above(self, s: float, height: float, lateral: float = 0.0, yaw_offset: float = 0.0):
-        """A level body pose ``height`` m above the axis at arc length ``s``, ``lateral`` m to the left of it,
-        heading along the pipe plus ``yaw_offset`` rad: ``(p_WB (3,), R_WB (3, 3))``."""
+    def pose_above(self, s: float, height: float, lateral: float = 0.0, yaw_offset: float = 0.0,
+                   roll: float = 0.0, pitch: float = 0.0):
+        """A body pose ``height`` m above the axis at arc length ``s``, ``lateral`` m to the left of it,
+        heading along the pipe plus ``yaw_offset`` rad, tilted by ``roll`` and ``pitch`` rad (ZYX):
+        ``(p_WB (3,), R_WB (3, 3))``."""
         from vs_lib.geometry import rotation_wb
 
         s = float(s)
@@ -438,7 +440,7 @@ class Pipeline:
         heading = self.heading_at(s)
         left = np.array([-math.sin(heading), math.cos(heading), 0.0])
         p = self.point_at(s) + np.array([0.0, 0.0, float(height)]) + float(lateral) * left
-        return p, rotation_wb((0.0, 0.0, heading + float(yaw_offset)))
+        return p, rotation_wb((float(roll), float(pitch), heading + float(yaw_offset)))
 
     # ------------------------------------------------------------ properties
     @property
