@@ -61,7 +61,7 @@ from scipy.ndimage import gaussian_filter1d
 
 from vs_lib.camera import Camera
 from vs_lib.features import FeatureRows, depth_from_width, line_feature
-from vs_lib.vision import FULL, NONE, PARTIAL, PipelineView
+from vs_lib.vision import FULL, NONE, PARTIAL, PipelineView, _frozen
 
 #: Boundary indices (also the side index of ``PipelineView.edge_x``).
 LEFT, RIGHT = 0, 1
@@ -78,12 +78,6 @@ MIN_SAMPLE_SEPARATION = 0.1
 STRIP_PX, STRIP_GAP_PX = 10, 4
 #: Largest band size (2 band_half_rows + 1) handled.
 MAX_BAND_HALF_ROWS = 4
-
-
-def _frozen(a, dtype=float) -> np.ndarray:
-    a = np.array(a, dtype=dtype)
-    a.setflags(write=False)
-    return a
 
 
 @dataclasses.dataclass(frozen=True)

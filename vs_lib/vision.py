@@ -45,8 +45,9 @@ def _finite(name: str, value, shape, what: str) -> np.ndarray:
     return a
 
 
-def _frozen(a) -> np.ndarray:
-    a = np.array(a, dtype=float)
+def _frozen(a, dtype=float) -> np.ndarray:
+    """A read-only copy of ``a`` (the arrays of the frozen view classes)."""
+    a = np.array(a, dtype=dtype)
     a.setflags(write=False)
     return a
 
