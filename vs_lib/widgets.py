@@ -8,6 +8,7 @@ inside a Jupyter kernel and headless (tests), and leave no pyplot figures open.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import html
 import math
 
@@ -23,7 +24,7 @@ from vs_lib.geometry import rotation_wb
 from vs_lib.plots import draw_camera_view, plot_features
 from vs_lib.plots_world import plot_track_top
 from vs_lib.vision import PipeView, observe_cylinder
-from vs_lib.panel_output import show_error, png_output as _png_output, table_output
+from vs_lib.panel_output import PanelDisplay, float_slider, show_error, png_output as _png_output, table_output
 
 #: Pipe diameter of the paper's simulation, m (Table II, S).
 DEFAULT_D = 1.5
@@ -33,7 +34,7 @@ DEFAULT_D = 1.5
 DEFAULT_HEIGHT = 2.4
 
 
-class CameraPanel:
+class CameraPanel(PanelDisplay):
     """Sliders that place the vehicle over a straight pipe and show the camera view.
 
     The pipe lies on the ground (world ``z = 0``) along the world x axis: its
@@ -77,11 +78,7 @@ class CameraPanel:
         self.view: PipeView | None = None
         self.error: str | None = None
 
-        def slider(value, lo, hi, step, description):
-            return ipw.FloatSlider(value=value, min=lo, max=hi, step=step, description=description,
-                                   continuous_update=False, readout_format=".2f",
-                                   style={"description_width": "9em"},
-                                   layout=ipw.Layout(width="26em"))
+        slider = functools.partial(float_slider, label_em=9, width_em=26)
 
         self.sliders = {
             "lateral": slider(0.0, -3.0, 3.0, 0.05, "lateral offset (m)"),
@@ -150,9 +147,6 @@ class CameraPanel:
         return view
 
     # --------------------------------------------------------------- display
-    def _repr_mimebundle_(self, **kwargs):
-        return self.widget._repr_mimebundle_(**kwargs)
-
 
 def camera_panel(camera: Camera | None = None, D: float = DEFAULT_D, height: float = DEFAULT_HEIGHT) -> CameraPanel:
     """Slider panel over a straight pipe along world x on the ground, showing the camera view.
@@ -188,7 +182,7 @@ def _html_table(rows) -> dict:
     return table_output(rows, key_width=34)
 
 
-class SimulatorPanel:
+class SimulatorPanel(PanelDisplay):
     """Sliders for the wind and the camera's imperfections, a Run button, and what the mission did.
 
     Each run flies the ground-truth controller (``"truth"``, which steers on
@@ -256,10 +250,7 @@ class SimulatorPanel:
         mean = getattr(base.wind, "mean", getattr(base.wind, "velocity", (0.0, 0.0, 0.0)))
         wind0 = float(np.clip(mean[1], 0.0, 8.0))
 
-        def fslider(value, lo, hi, step, description, fmt=".2f"):
-            return ipw.FloatSlider(value=value, min=lo, max=hi, step=step, description=description,
-                                   continuous_update=False, readout_format=fmt, style={"description_width": "12em"},
-                                   layout=ipw.Layout(width="30em"))
+        fslider = float_slider
 
         self.sliders = {
             "wind": fslider(wind0, 0.0, 8.0, 0.25, "wind along +y_W (m/s)"),
@@ -376,9 +367,6 @@ class SimulatorPanel:
         self.output.outputs = (_png_output(fig, f"simulator run: {ended}"), _html_table(rows))
 
     # --------------------------------------------------------------- display
-    def _repr_mimebundle_(self, **kwargs):
-        return self.widget._repr_mimebundle_(**kwargs)
-
 
 def simulator_panel(base=None, t_max: float = 20.0) -> SimulatorPanel:
     """Slider panel: wind, camera rate, noise, dropouts and outliers; runs the ground-truth controller.

@@ -9,6 +9,7 @@ the panel instead of raising.
 
 from __future__ import annotations
 
+import functools
 import html
 import math
 
@@ -20,7 +21,7 @@ from vs_lib.ibvs import IBVSController, IBVSParams
 from vs_lib.ibvs_mpc import IBVSMPCController, IBVSMPCParams
 from vs_lib.plots import plot_features
 from vs_lib.plots_control import plot_commands
-from vs_lib.panel_output import show_error, mission_rows, png_output as _png_output, table_output
+from vs_lib.panel_output import PanelDisplay, float_slider, show_error, mission_rows, png_output as _png_output, table_output
 
 #: Controllers of the dropdown.
 CONTROLLERS = ("ibvs", "ibvs-mpc")
@@ -34,7 +35,7 @@ def _html_table(rows) -> dict:
     return table_output(rows, key_width=28)
 
 
-class BaselinePanel:
+class BaselinePanel(PanelDisplay):
     """A controller dropdown, its gains or weights, a wind toggle; each change flies a mission and redraws.
 
     A run is ``simulate.run(scenarios.paper_sim(wind=..., t_max=t_max,
@@ -97,9 +98,7 @@ class BaselinePanel:
         style = {"description_width": "14em"}
         layout = ipw.Layout(width="32em")
 
-        def fslider(value, lo, hi, step, description, fmt=".2f"):
-            return ipw.FloatSlider(value=value, min=lo, max=hi, step=step, description=description,
-                                   continuous_update=False, readout_format=fmt, style=style, layout=layout)
+        fslider = functools.partial(float_slider, label_em=14, width_em=32)
 
         self.sliders = {
             "controller": ipw.Dropdown(options=list(CONTROLLERS), value="ibvs", description="controller",
@@ -214,9 +213,6 @@ class BaselinePanel:
                                                 f"r {m['rmse_r']:.4f}"), _html_table(rows))
 
     # --------------------------------------------------------------- display
-    def _repr_mimebundle_(self, **kwargs):
-        return self.widget._repr_mimebundle_(**kwargs)
-
 
 def baseline_panel(t_max: float = 20.0, pipeline=None) -> BaselinePanel:
     """Panel for the two baselines: IBVS gains or IBVS-MPC weights, and the wind.

@@ -9,6 +9,7 @@ the panel instead of raising.
 
 from __future__ import annotations
 
+import functools
 import html
 import math
 
@@ -19,10 +20,10 @@ from vs_lib import scenarios, simulate
 from vs_lib.eskf import ESKFParams
 from vs_lib.estimation import MODES, EstimatingTruthController
 from vs_lib.plots_estimation import estimate_rmse, plot_disturbance, plot_estimate
-from vs_lib.panel_output import show_error, png_output as _png_output
+from vs_lib.panel_output import PanelDisplay, float_slider, show_error, png_output as _png_output
 
 
-class EskfPanel:
+class EskfPanel(PanelDisplay):
     """Sliders for the ESKF's tuning and the sensing; each change flies a mission and redraws the estimate.
 
     A run is ``simulate.run(scenarios.paper_sim(sigma2=..., camera_rate_hz=...,
@@ -82,9 +83,7 @@ class EskfPanel:
         style = {"description_width": "12em"}
         layout = ipw.Layout(width="30em")
 
-        def fslider(value, lo, hi, step, description, fmt=".2f"):
-            return ipw.FloatSlider(value=value, min=lo, max=hi, step=step, description=description,
-                                   continuous_update=False, readout_format=fmt, style=style, layout=layout)
+        fslider = functools.partial(float_slider, label_em=12, width_em=30)
 
         def logslider(description):
             return ipw.FloatLogSlider(value=1.0, base=10, min=-2, max=2, step=0.125, description=description,
@@ -177,9 +176,6 @@ class EskfPanel:
                                                 f"r {self.rmse['r']:.4f}"),)
 
     # --------------------------------------------------------------- display
-    def _repr_mimebundle_(self, **kwargs):
-        return self.widget._repr_mimebundle_(**kwargs)
-
 
 def eskf_panel(t_max: float = 15.0) -> EskfPanel:
     """Slider panel for the ESKF's tuning (q, R0, R1, S_k), the frame rate, the noise and the estimator.

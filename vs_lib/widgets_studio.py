@@ -37,7 +37,7 @@ from matplotlib.figure import Figure
 from vs_lib import scenarios, simulate
 from vs_lib.eskf import ESKFParams
 from vs_lib.model import GRAVITY
-from vs_lib.panel_output import mission_rows, png_output, show_error, table_output
+from vs_lib.panel_output import PanelDisplay, mission_rows, png_output, show_error, table_output
 from vs_lib.pipeline import Pipeline
 from vs_lib.vmpc import VMPCParams
 from vs_lib.wind import GaussianGust, NoWindParams
@@ -337,7 +337,7 @@ def _summary_rows(cfg: StudioConfig, res) -> list[tuple[str, str]]:
     return rows
 
 
-class MissionPanel:
+class MissionPanel(PanelDisplay):
     """Every stage of the loop on one panel: each control change flies a short mission and redraws.
 
     Controls (:data:`CONTROLS`): the method, the wind, the added noise, the
@@ -421,9 +421,6 @@ class MissionPanel:
         self.output.outputs = (png_output(fig, f"{side.result.controller}: mission figure"),
                                table_output(_summary_rows(side.config, side.result), key_width=24))
 
-    def _repr_mimebundle_(self, **kwargs):
-        return self.widget._repr_mimebundle_(**kwargs)
-
 
 def compare_figure(config_a, result_a, config_b, result_b) -> Figure:
     """A and B in one figure: theta(t) and r(t) overlaid, and both paths seen from above."""
@@ -454,7 +451,7 @@ def compare_figure(config_a, result_a, config_b, result_b) -> Figure:
     return fig
 
 
-class ComparePanel:
+class ComparePanel(PanelDisplay):
     """Two configurations side by side: change either and only that one flies again.
 
     Attributes
@@ -515,9 +512,6 @@ class ComparePanel:
         ma, mb = self.a.result.metrics, self.b.result.metrics
         self.message.value = (f"A: RMSE r {ma['rmse_r']:.4f}, {'ok' if ma['success'] else 'failed'} | "
                               f"B: RMSE r {mb['rmse_r']:.4f}, {'ok' if mb['success'] else 'failed'}")
-
-    def _repr_mimebundle_(self, **kwargs):
-        return self.widget._repr_mimebundle_(**kwargs)
 
 
 def mission_panel(config: StudioConfig | None = None) -> MissionPanel:

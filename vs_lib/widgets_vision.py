@@ -22,7 +22,7 @@ from vs_lib import scenarios
 from vs_lib.camera import Camera
 from vs_lib.detector import DetectorParams, detect
 from vs_lib.features import FeatureRows
-from vs_lib.panel_output import png_output, show_error
+from vs_lib.panel_output import PanelDisplay, png_output, show_error
 from vs_lib.pipeline import Pipeline
 from vs_lib.plots_vision import draw_detection
 from vs_lib.render import RenderParams, render
@@ -42,7 +42,7 @@ SLIDERS = {
 _POSE = ("s", "lateral", "yaw")
 
 
-class VisionPanel:
+class VisionPanel(PanelDisplay):
     """Render, detect and draw; see the module docstring.
 
     Attributes
@@ -116,9 +116,6 @@ class VisionPanel:
                                          + f"; inliers {int(d.n_inliers[0])}, {int(d.n_inliers[1])}")
         self.output.outputs = (png_output(fig, f"detection: reliable={d.reliable}"),)
         return d
-
-    def _repr_mimebundle_(self, **kwargs):
-        return self.widget._repr_mimebundle_(**kwargs)
 
 
 def vision_panel(**kwargs) -> VisionPanel:

@@ -9,6 +9,7 @@ the panel instead of raising.
 
 from __future__ import annotations
 
+import functools
 import html
 import math
 
@@ -18,7 +19,7 @@ from matplotlib.figure import Figure
 from vs_lib import scenarios, simulate
 from vs_lib.model import GRAVITY
 from vs_lib.ocp import OcpOptions
-from vs_lib.panel_output import show_error, mission_rows, png_output, table_output
+from vs_lib.panel_output import PanelDisplay, float_slider, show_error, mission_rows, png_output, table_output
 from vs_lib.pipeline import Pipeline
 from vs_lib.plots import plot_features
 from vs_lib.plots_vmpc import plot_inputs, plot_solve_times_over_t
@@ -30,7 +31,7 @@ START_LATERAL = 0.3
 PANEL_PIPE_LENGTH = 15.0
 
 
-class VmpcPanel:
+class VmpcPanel(PanelDisplay):
     """Sliders for the VMPC's weights and horizon, a wind and a prediction toggle; each change flies and redraws.
 
     A run is ``simulate.run(scenarios.paper_sim(wind=..., t_max=t_max,
@@ -90,9 +91,7 @@ class VmpcPanel:
         style = {"description_width": "13em"}
         layout = ipw.Layout(width="31em")
 
-        def fslider(value, lo, hi, step, description, fmt=".2f"):
-            return ipw.FloatSlider(value=value, min=lo, max=hi, step=step, description=description,
-                                   continuous_update=False, readout_format=fmt, style=style, layout=layout)
+        fslider = functools.partial(float_slider, label_em=13, width_em=31)
 
         self.sliders = {
             "phi_theta": fslider(d.phi[0], -0.5, 3.0, 0.05, "φ_θ (weight of θ - π/2)"),
@@ -201,9 +200,6 @@ class VmpcPanel:
                                                 f"r {m['rmse_r']:.4f}"), table_output(rows, key_width=34))
 
     # --------------------------------------------------------------- display
-    def _repr_mimebundle_(self, **kwargs):
-        return self.widget._repr_mimebundle_(**kwargs)
-
 
 def vmpc_panel(t_max: float = 10.0) -> VmpcPanel:
     """Panel for the VMPC: ``Phi`` (``phi_theta``, ``phi_r``), a scale on ``Psi``, ``N``, ``tp``, wind, prediction.
