@@ -48,6 +48,30 @@ def _drain(kc):
             return msgs
 
 
+def _move_slider(kc, model_id, value):
+    """Send what JupyterLab sends when the user releases a slider at ``value``."""
+    kc.shell_channel.send(kc.session.msg("comm_msg", {
+        "comm_id": model_id, "data": {"method": "update", "state": {"value": value}, "buffer_paths": []}}))
+
+
+def _output_updates(kc, output_id, max_polls):
+    """The ``outputs`` states the kernel sends for the Output widget, polling iopub once a second
+    until a quiet second follows the first update (or ``max_polls`` run out)."""
+    updates = []
+    for _ in range(max_polls):
+        try:
+            m = kc.get_iopub_msg(timeout=1.0)
+        except queue.Empty:
+            if updates:
+                break
+            continue
+        if m["msg_type"] == "comm_msg" and m["content"]["comm_id"] == output_id:
+            state = m["content"]["data"].get("state", {})
+            if "outputs" in state:
+                updates.append(state["outputs"])
+    return updates
+
+
 @pytest.fixture(scope="module")
 def kernel():
     km, kc = jupyter_client.manager.start_new_kernel(kernel_name="python3")
@@ -68,21 +92,8 @@ def test_a_front_end_slider_message_reruns_the_panel_and_redraws(kernel):
     assert _value(kc, "panel.n_runs") == "1"
     _drain(kc)
     # what JupyterLab sends when the user releases the phi_r slider at 0.3
-    msg = kc.session.msg("comm_msg", {"comm_id": slider_id,
-                                      "data": {"method": "update", "state": {"value": 0.3}, "buffer_paths": []}})
-    kc.shell_channel.send(msg)
-    updates = []
-    for _ in range(600):                      # up to ~10 min of 1 s polls; the run takes seconds
-        try:
-            m = kc.get_iopub_msg(timeout=1.0)
-        except queue.Empty:
-            if updates:
-                break
-            continue
-        if m["msg_type"] == "comm_msg" and m["content"]["comm_id"] == output_id:
-            state = m["content"]["data"].get("state", {})
-            if "outputs" in state:
-                updates.append(state["outputs"])
+    _move_slider(kc, slider_id, 0.3)
+    updates = _output_updates(kc, output_id, max_polls=600)   # up to ~10 min; the run takes seconds
     assert updates, "the panel's Output was never updated on the front end"
     kinds = [set(o["data"]) for o in updates[-1]]
     assert "image/png" in kinds[0] and "text/html" in kinds[1]     # the new figure and the metrics table
@@ -90,18 +101,6 @@ def test_a_front_end_slider_message_reruns_the_panel_and_redraws(kernel):
     assert _value(kc, "panel.config.vmpc.phi[1]") == "0.3"
     # an invalid value from the front end shows its error in the panel
     _drain(kc)
-    kc.shell_channel.send(kc.session.msg("comm_msg", {
-        "comm_id": _value(kc, "panel.controls['camera_hz'].model_id").strip("'"),
-        "data": {"method": "update", "state": {"value": 120.0}, "buffer_paths": []}}))
-    texts = []
-    for _ in range(60):
-        try:
-            m = kc.get_iopub_msg(timeout=1.0)
-        except queue.Empty:
-            if texts:
-                break
-            continue
-        if m["msg_type"] == "comm_msg" and m["content"]["comm_id"] == output_id:
-            for o in m["content"]["data"].get("state", {}).get("outputs", []):
-                texts.append(o["data"].get("text/plain", ""))
+    _move_slider(kc, _value(kc, "panel.controls['camera_hz'].model_id").strip("'"), 120.0)
+    texts = [o["data"].get("text/plain", "") for outs in _output_updates(kc, output_id, max_polls=60) for o in outs]
     assert any("camera_sensor.rate_hz" in t for t in texts), texts

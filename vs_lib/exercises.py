@@ -211,6 +211,22 @@ def _compare(student, reference, samples, names, tol=1e-6, mistakes=()):
     return f"matches the reference on {len(samples)} random inputs."
 
 
+def _pair(answer, what: str) -> tuple:
+    """A choice of two numbers as a tuple of floats, or Wrong naming what was expected."""
+    a = np.asarray(answer, float)
+    if a.shape != (2,):
+        raise Wrong(f"give {what}, two numbers; got shape {a.shape}.")
+    return float(a[0]), float(a[1])
+
+
+def _build(cls, **fields):
+    """``cls(**fields)``; a value the parameter class refuses becomes Wrong with its message."""
+    try:
+        return cls(**fields)
+    except ValueError as exc:
+        raise Wrong(f"{cls.__name__} refused it: {exc}.") from None
+
+
 def _rng(key: str) -> np.random.Generator:
     """The seeded generator of an exercise's random inputs (the same points on every run)."""
     return np.random.default_rng(sum(map(ord, key)))
@@ -432,14 +448,9 @@ def _check_ibvs_gain(gain):
     from vs_lib.ibvs import IBVSController, IBVSParams
     from vs_lib.pipeline import Pipeline
 
-    g = np.asarray(gain, float)
-    if g.shape != (2,):
-        raise Wrong(f"give (lambda_theta, lambda_r), two numbers; got shape {g.shape}.")
+    g = _pair(gain, "(lambda_theta, lambda_r)")
     sc = scenarios.paper_sim(pipeline=Pipeline.straight(12.0, 1.5), start_lateral=0.3, t_max=8.0)
-    try:
-        ctrl = IBVSController(IBVSParams(gain=tuple(float(x) for x in g)))
-    except ValueError as exc:
-        raise Wrong(f"IBVSParams refused it: {exc}.") from None
+    ctrl = IBVSController(_build(IBVSParams, gain=g))
     res = simulate.run(sc, ctrl, seed=0)
     ts = _settling_time(res.log, IBVS_GAIN_SPEC["band"])
     peak = float(np.nanmax(np.abs(res.log.chi_true[:, 1])))
@@ -654,13 +665,8 @@ def _check_phi_wind(phi):
     from vs_lib.pipeline import Pipeline
     from vs_lib.vmpc import VMPCController, VMPCParams
 
-    ph = np.asarray(phi, float)
-    if ph.shape != (2,):
-        raise Wrong(f"give (phi_theta, phi_r), two numbers; got shape {ph.shape}.")
-    try:
-        params = VMPCParams(phi=(float(ph[0]), float(ph[1]), 0.01, 1.0))
-    except ValueError as exc:
-        raise Wrong(f"VMPCParams refused it: {exc}.") from None
+    ph = _pair(phi, "(phi_theta, phi_r)")
+    params = _build(VMPCParams, phi=(*ph, 0.01, 1.0))
     sc = scenarios.paper_sim(wind=True, pipeline=Pipeline.straight(12.0, 1.5), start_lateral=0.3, t_max=12.0,
                              metrics_start_s=PHI_WIND_SPEC["from_s"])
     m = simulate.run(sc, VMPCController(True, params), seed=0).metrics
@@ -715,13 +721,8 @@ def _check_terrain_gains(gains):
     from vs_lib.terrain import TerrainLawParams
     from vs_lib.vmpc import VMPCController, VMPCParams
 
-    k = np.asarray(gains, float)
-    if k.shape != (2,):
-        raise Wrong(f"give (k1, k2), two numbers; got shape {k.shape}.")
-    try:
-        law = TerrainLawParams(k1=float(k[0]), k2=float(k[1]), c_v=240.0)
-    except ValueError as exc:
-        raise Wrong(f"TerrainLawParams refused it: {exc}.") from None
+    k1, k2 = _pair(gains, "(k1, k2)")
+    law = _build(TerrainLawParams, k1=k1, k2=k2, c_v=240.0)
     sc = scenarios.paper_sim(pipeline=Pipeline.paper_sim_track(2), start_s=6.0, t_max=25.0)
     res = simulate.run(sc, VMPCController(True, VMPCParams(terrain=law)), seed=0)
     m = res.metrics
