@@ -157,3 +157,60 @@ def test_bad_input_is_rejected():
                        np.zeros(10), np.eye(4), np.zeros((10, 10)), np.zeros((10, 10)), 0.1)
     with pytest.raises(ValueError, match="S_k must be symmetric"):
         eskf.q_matrices([1e-4] * 5, np.triu(np.ones((5, 5))))
+
+
+# ------------------------------------------------------------------ named tunings
+def test_the_tunings_carry_their_stated_numbers():
+    cam = Camera.paper_sim()
+    rows = (0.0, 0.1)
+    authors = eskf.ESKFParams.authors()
+    assert authors.q == (1e-8,) * 5 and authors.R1 == (0.1,) * 5 and authors.R0 == (0.01,) * 5
+    assert authors.S_k == (0.001,) * 5 and authors.variant == "bai"
+    f = eskf.ESKF(authors, cam, 1.5, rows)
+    # alpha from its own P0 and Q1 = 4 * 5 diag(q): sqrt(5 * 2e-7 / 7.5)
+    assert f.alpha == pytest.approx(3.65e-4, rel=2e-3)
+    assert f.alpha == pytest.approx(math.sqrt(np.trace(f.Q1) / np.trace(f.P0)))
+    printed = eskf.ESKFParams.as_printed()
+    assert printed == eskf.ESKFParams()
+    assert printed.R1 == (0.1, 0.1, 0.01, 0.01, 0.01) and printed.variant == "paper"
+    assert eskf.ESKF(printed, cam, 1.5, rows).alpha == pytest.approx(0.0284, abs=2e-4)
+    assert eskf.ESKF(printed, cam, 1.5, rows).alpha / f.alpha == pytest.approx(77.7, rel=0.01)
+
+
+def test_step_scaled_states_the_noise_per_unit_time():
+    ts, frame = 0.01, 1 / 15
+    base = eskf.ESKFParams.as_printed()
+    sc = eskf.ESKFParams.step_scaled(ts, frame)
+    fac = ts / frame
+    np.testing.assert_allclose(sc.S_k, np.array(base.S_k) * fac)
+    np.testing.assert_allclose(sc.q, np.array(base.q) * fac)
+    np.testing.assert_allclose(sc.R1[:2], np.array(base.R1[:2]) / fac)
+    assert sc.R1[2:] == base.R1[2:] and sc.R0 == base.R0
+    # the process noise assumed per second no longer depends on the step: S_k / ts is the frames-only filter's
+    np.testing.assert_allclose(np.array(sc.S_k) / ts, np.array(base.S_k) / frame)
+    assert eskf.ESKFParams.step_scaled(frame, frame) == base
+    assert eskf.tuning("step-scaled", frame, frame) == base
+    assert eskf.tuning("authors", ts, frame) == eskf.ESKFParams.authors()
+    with pytest.raises(ValueError, match="step_s must be <= frame_period_s"):
+        eskf.ESKFParams.step_scaled(0.1, frame)
+    with pytest.raises(ValueError, match="frame_period_s must be > 0 s"):
+        eskf.ESKFParams.step_scaled(ts, 0.0)
+    with pytest.raises(ValueError, match="ESKF tuning must be one of"):
+        eskf.tuning("tuned", ts, frame)
+
+
+def test_the_authors_recursion_is_bais_bound_on_their_q():
+    """One covariance step of the authors' preset: (1 + alpha)(A + KC) P (A + KC)^T + K R K^T + (1 + 1/alpha) Q1 + Q2."""
+    rng = np.random.default_rng(8)
+    pr = eskf.ESKFParams.authors()
+    f = eskf.ESKF(pr, Camera.paper_sim(), 1.5, (0.0, 0.1))
+    A = np.eye(10) + 0.01 * rng.normal(size=(10, 10))
+    B, c = rng.normal(size=(10, 4)), np.zeros(10)
+    P = f.P0.copy()
+    R = np.diag(pr.R1)
+    _, P1, K = eskf.eskf_step(np.zeros(10), P, np.zeros(5), np.zeros(4), A, B, c, R, f.Q1, f.Q2, f.alpha, "bai")
+    AKC = A + K @ eskf.C_BAR
+    expect = (1 + f.alpha) * AKC @ P @ AKC.T + K @ R @ K.T + (1 + 1 / f.alpha) * f.Q1 + f.Q2
+    np.testing.assert_allclose(P1, 0.5 * (expect + expect.T), rtol=1e-12, atol=1e-15)
+    # the disturbance channels' per-step growth: (1 + 1/alpha) * 20 q = 5.5e-4, against 2e-7 without the factor
+    assert (1 + 1 / f.alpha) * f.Q1[5, 5] == pytest.approx(5.48e-4, rel=0.01)

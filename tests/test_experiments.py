@@ -36,13 +36,43 @@ def test_method_validation():
         ex.RunSpec("c", ex.Method("x", "ibvs"), -1, None)
 
 
-def test_with_noise_sets_both_sensors(short):
-    sc = ex.with_noise(short, 0.01)
-    assert sc.camera_sensor.sigma2_chi == 0.01
-    assert sc.state_sensor.sigma_v == pytest.approx(0.1)
+def test_with_noise_follows_the_placement(short):
+    sc = ex.with_noise(short, 0.01)                     # the paper's: the state measurement only
+    state, camera = sc.sensor_params()
+    assert camera.sigma2_chi == 0.0
+    assert state.sigma_v == pytest.approx(0.1) and state.sigma_psi == pytest.approx(0.1)
+    assert state.sigma_omega == 0.0 and state.sigma_p == 0.0
+    state, camera = ex.with_noise(short, 0.01, "state+chi").sensor_params()
+    assert camera.sigma2_chi == 0.01 and state.sigma_psi == pytest.approx(0.1)
     assert ex.with_noise(short, None) is short
-    assert ex.spec("c", _methods()[1], 0, short).scenario.camera_sensor.sigma2_chi == 0.01
-    assert ex.spec("c", _methods()[0], 0, short).scenario.camera_sensor.sigma2_chi == 0.0
+    assert ex.spec("c", _methods()[1], 0, short).scenario.added_noise.sigma2 == 0.01
+    assert ex.spec("c", _methods()[0], 0, short).scenario.added_noise.sigma2 == 0.0
+    robust = ex.Method("x", "eskf-vmpc", None, 0.001, noise="state+chi")
+    assert ex.spec("c", robust, 0, short).scenario.sensor_params()[1].sigma2_chi == 0.001
+    with pytest.raises(ValueError, match="placement must be one of"):
+        ex.with_noise(short, 0.01, "chi")
+    with pytest.raises(ValueError, match="Method.noise must be one of"):
+        ex.Method("x", "ibvs", noise="everywhere")
+
+
+def test_method_eskf_tuning_builds_the_preset(short):
+    from vs_lib.eskf import ESKFParams
+
+    pre = ex.Method("p", "eskf-pre-vmpc", "aggressive", 0.001, eskf_tuning="authors")
+    assert pre.make_controller(short).estimator.params == ESKFParams.authors()
+    scaled = ex.Method("p", "eskf-pre-vmpc", None, eskf_tuning="step-scaled")
+    f = (1 / short.state_sensor.rate_hz) * short.camera_sensor.rate_hz
+    assert scaled.make_controller(short).estimator.params.S_k[0] == pytest.approx(0.001 * f)
+    # the frames-only filter steps once per frame: step-scaled is the as-printed tuning there
+    frames = ex.Method("v", "eskf-vmpc", None, eskf_tuning="step-scaled")
+    assert frames.make_controller(short).estimator.params == ESKFParams.as_printed()
+    assert ex.Method("v", "eskf-vmpc").make_controller().estimator.params == ESKFParams()
+    with pytest.raises(ValueError, match="needs the scenario"):
+        scaled.make_controller()
+    with pytest.raises(ValueError, match="eskf_tuning applies to the ESKF controllers only"):
+        ex.Method("x", "ibvs-mpc", eskf_tuning="authors")
+    with pytest.raises(ValueError, match="eskf_tuning must be None or one of"):
+        ex.Method("x", "eskf-vmpc", eskf_tuning="bold")
 
 
 def test_a_seed_is_deterministic_and_seeds_differ(short):
@@ -74,7 +104,7 @@ def test_failed_runs_are_reported_never_dropped(short):
     assert len(recs) == 3
     assert [r["method"] for r in recs] == ["hover", "raises", "IBVS"]
     assert not any(r["success"] for r in recs)
-    assert recs[0]["failure_reason"] in ("crash (below ground)", "crash (below pipe top)", "left the pipe",
+    assert recs[0]["failure_reason"] in ("crash (below ground)", "crash (below pipe top)", "left the pipe", "off the pipe",
                                          "pipe lost"), recs[0]
     assert recs[1]["failure_reason"].startswith("error: RuntimeError: controller bug on purpose")
     assert recs[2]["failure_reason"] == "time out"

@@ -10,8 +10,8 @@ import pytest
 from vs_lib import geometry, vision
 from vs_lib.camera import Camera
 from vs_lib.features import FeatureRows
-from vs_lib.sensors import (EVENT_LOST, EVENT_OK, EVENT_OUTLIER, CameraSensor, CameraSensorParams,
-                            StateSensorParams)
+from vs_lib.sensors import (EVENT_LOST, EVENT_OK, EVENT_OUTLIER, NOISE_ON_STATE, NOISE_ON_STATE_AND_CHI,
+                            CameraSensor, CameraSensorParams, MeasurementNoise, StateSensor, StateSensorParams)
 
 
 def _arc_pieces(radius_of_curvature, length, n, z=0.0):
@@ -189,3 +189,93 @@ def test_camera_sensor_params_validate(kw, field):
 def test_state_sensor_params_validate():
     with pytest.raises(ValueError, match="StateSensorParams.sigma_v"):
         StateSensorParams(sigma_v=-0.1)
+
+
+# ---------------------------------------------------------------- where the study's added noise goes
+def _state_errors(state_params, n=4000, seed=3):
+    sensor = StateSensor(state_params)
+    sensor.reset(np.random.default_rng(seed))
+    p, v, psi, w = np.array([1.0, 2.0, 3.0]), np.array([0.5, -0.1, 0.05]), np.array([0.02, -0.03, 1.2]), np.zeros(3)
+    ms = [sensor.measure(0.01 * i, p, v, psi, w) for i in range(n)]
+    return {name: np.array([getattr(m, name) for m in ms]) - truth
+            for name, truth in (("p", p), ("v", v), ("psi", psi), ("omega", w))}
+
+
+def _chi_errors(camera_params, n=3000, seed=4):
+    cam, view = _full_view()
+    sensor = CameraSensor(camera_params, cam, 1.5)
+    sensor.reset(np.random.default_rng(seed))
+    errs = []
+    for i in range(n):
+        sensor.capture(i / 15, view)
+        errs.append(sensor.deliver(i / 15).chi - view.chi)
+    return np.array(errs)
+
+
+@pytest.mark.parametrize("sigma2", [0.001, 0.01])
+def test_the_papers_placement_noises_the_state_and_not_chi(sigma2):
+    """N(0, sigma^2 I) on the measured velocity and Euler angles (variance sigma^2 each), none on chi."""
+    state, camera = MeasurementNoise(sigma2).apply(StateSensorParams(), CameraSensorParams())
+    err = _state_errors(state)
+    for name in ("v", "psi"):
+        np.testing.assert_allclose(err[name].var(axis=0), sigma2, rtol=0.08)
+        np.testing.assert_allclose(err[name].mean(axis=0), 0.0, atol=4 * math.sqrt(sigma2 / 4000))
+    assert np.all(err["p"] == 0) and np.all(err["omega"] == 0)
+    assert np.all(_chi_errors(camera) == 0.0)
+
+
+@pytest.mark.parametrize("sigma2", [0.001, 0.01])
+def test_the_robustness_placement_noises_chi_too(sigma2):
+    state, camera = MeasurementNoise(sigma2, NOISE_ON_STATE_AND_CHI).apply(StateSensorParams(), CameraSensorParams())
+    err = _state_errors(state)
+    for name in ("v", "psi"):
+        np.testing.assert_allclose(err[name].var(axis=0), sigma2, rtol=0.08)
+    np.testing.assert_allclose(_chi_errors(camera).var(axis=0), sigma2, rtol=0.08)
+
+
+def test_added_noise_adds_to_a_sensors_own_noise():
+    own = CameraSensorParams(sigma2_chi=0.001)
+    state, camera = MeasurementNoise(0.01).apply(StateSensorParams(sigma_v=0.1), own)
+    assert camera is own                                   # the paper's placement leaves the camera alone
+    assert state.sigma_v == pytest.approx(math.sqrt(0.02)) and state.sigma_psi == pytest.approx(0.1)
+    _, camera = MeasurementNoise(0.01, NOISE_ON_STATE_AND_CHI).apply(StateSensorParams(), own)
+    assert camera.sigma2_chi == pytest.approx(0.011)
+    assert MeasurementNoise(0.0, NOISE_ON_STATE_AND_CHI).apply(StateSensorParams(), own)[1] is own
+    with pytest.raises(ValueError, match=r"MeasurementNoise.sigma2 must be a variance >= 0, got -0.1"):
+        MeasurementNoise(-0.1)
+    with pytest.raises(ValueError, match="MeasurementNoise.placement must be one of"):
+        MeasurementNoise(0.01, "chi")
+
+
+class _Recorder:
+    """Flies the ground-truth controller and keeps every state measurement it is given."""
+
+    name = "recorder"
+
+    def reset(self, scenario):
+        from vs_lib.controllers import GroundTruthController
+        self._truth = GroundTruthController()
+        self._truth.reset(scenario)
+        self.meas = []
+
+    def update(self, t, meas, image):
+        self.meas.append(meas)
+        return self._truth.update(t, meas, image)
+
+
+def test_the_runner_hands_the_controller_the_noisy_state():
+    """Through simulate.run: the measurement a controller gets minus the logged truth has variance sigma^2."""
+    from vs_lib import scenarios, simulate
+    from vs_lib.pipeline import Pipeline
+
+    sc = scenarios.paper_sim(sigma2=0.01, pipeline=Pipeline.straight(10.0, 1.5), t_max=8.0)
+    assert sc.added_noise == MeasurementNoise(0.01, NOISE_ON_STATE)
+    rec = _Recorder()
+    log = simulate.run(sc, rec, seed=2).log
+    k = len(rec.meas)
+    v_err = np.array([m.v for m in rec.meas]) - log.v[:k]
+    psi_err = np.array([m.psi for m in rec.meas]) - log.psi[:k]
+    psi_err[:, 2] = (psi_err[:, 2] + math.pi) % (2 * math.pi) - math.pi
+    np.testing.assert_allclose(v_err.var(axis=0), 0.01, rtol=0.15)
+    np.testing.assert_allclose(psi_err.var(axis=0), 0.01, rtol=0.15)
+    assert np.all(np.array([m.omega for m in rec.meas]) == log.omega[:k])

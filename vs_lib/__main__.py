@@ -28,6 +28,12 @@ def main(argv=None) -> int:
                                      "verdicts on the paper's claims) and figures/ to --out.")
     rep.add_argument("--quick", action="store_true",
                      help="1 seed and the first 3 segments of the simulation track (about a minute on 2 cores)")
+    rep.add_argument("--segments", type=_positive_int, default=3,
+                     help="with --quick: segments of the simulation track to fly, 1-8 (default 3)")
+    rep.add_argument("--extended", action="store_true",
+                     help="beside the paper's rows: the noise on chi too (robustness), and the other ESKF tunings")
+    rep.add_argument("--tuning", choices=("authors", "as-printed", "step-scaled"), default="authors",
+                     help="the ESKF tuning of the paper's rows (default: the numbers of the authors' code)")
     rep.add_argument("--seeds", type=_positive_int, default=None,
                      help="seeds per method and case (default 5, or 1 with --quick)")
     rep.add_argument("--jobs", type=_positive_int, default=None, help="worker processes (default: every core)")
@@ -68,7 +74,12 @@ def main(argv=None) -> int:
         return 0 if ok else 1
     if ns.command == "reproduce":
         from vs_lib.study import StudyConfig, reproduce
-        config = StudyConfig(quick=ns.quick, seeds=ns.seeds, weights=ns.weights, noise_for_all=ns.noise_for_all)
+        try:
+            config = StudyConfig(quick=ns.quick, seeds=ns.seeds, weights=ns.weights, noise_for_all=ns.noise_for_all,
+                                 quick_segments=ns.segments, tuning=ns.tuning, extended=ns.extended)
+        except ValueError as exc:
+            print(f"vs_lib reproduce: {exc}", file=sys.stderr)
+            return 2
         print(f"vs_lib reproduce: {config.describe()}", flush=True)
         client = None
         if ns.dask:

@@ -22,11 +22,15 @@ import csv
 import dataclasses
 import json
 import math
+import os
 import sys
 import time
 import traceback
 
 import numpy as np
+
+from vs_lib.eskf import TUNING_STEP_SCALED, TUNINGS, tuning
+from vs_lib.sensors import NOISE_ON_STATE, NOISE_PLACEMENTS, MeasurementNoise
 
 #: Weight settings a :class:`Method` may name: Table III's two (simulation scale) and
 #: Table II(b) column R (small vehicle); None: the controller's default.
@@ -34,9 +38,9 @@ WEIGHT_SETTINGS = ("aggressive", "conservative", "real")
 
 #: Columns of a record, in order (the CSV header).
 RECORD_FIELDS = (
-    "case", "method", "controller", "weights", "sigma2", "seed", "scenario",
+    "case", "method", "controller", "weights", "sigma2", "noise", "eskf_tuning", "seed", "scenario",
     "success", "failure_reason", "rmse_theta", "rmse_r", "max_abs_theta_err", "max_abs_r",
-    "inspected_length_m", "sim_time_s", "wall_time_s", "realtime_factor",
+    "time_off_pipe_s", "max_lateral_m", "inspected_length_m", "sim_time_s", "wall_time_s", "realtime_factor",
     "mpc_solve_ms_median", "mpc_solve_ms_p95", "frames", "frames_lost", "frames_outlier",
     "solver_failures", "hover_fallbacks", "blind_hovers",
 )
@@ -65,12 +69,22 @@ class Method:
     sigma2 : float or None
         Variance of the measurement noise added for this method (the paper adds
         ``N(0, sigma^2 I)`` for the ESKF methods only); None: none.
+    noise : str
+        Where that noise goes (:data:`vs_lib.sensors.NOISE_PLACEMENTS`):
+        ``"state"``, the paper's placement (measured velocity and Euler
+        angles), or ``"state+chi"`` (on ``chi`` too, a robustness case).
+    eskf_tuning : str or None
+        The ESKF preset of the two VMPC methods (:data:`vs_lib.eskf.TUNINGS`);
+        None: ``ESKFParams()`` (the as-printed numbers). Must be None for IBVS
+        and IBVS-MPC, which run no filter.
     """
 
     label: str
     controller: str
     weights: str | None = None
     sigma2: float | None = None
+    noise: str = NOISE_ON_STATE
+    eskf_tuning: str | None = None
 
     def __post_init__(self):
         from vs_lib import controllers
@@ -86,12 +100,39 @@ class Method:
                 raise ValueError("Method.weights='real' (Table II(b) column R) is defined for the VMPC only")
         if self.sigma2 is not None and not (math.isfinite(self.sigma2) and self.sigma2 >= 0):
             raise ValueError(f"Method.sigma2 must be None or a variance >= 0, got {self.sigma2!r}")
+        if self.noise not in NOISE_PLACEMENTS:
+            raise ValueError(f"Method.noise must be one of {NOISE_PLACEMENTS}, got {self.noise!r}")
+        if self.eskf_tuning is not None:
+            if self.eskf_tuning not in TUNINGS:
+                raise ValueError(f"Method.eskf_tuning must be None or one of {TUNINGS}, got {self.eskf_tuning!r}")
+            if self.controller not in ("eskf-vmpc", "eskf-pre-vmpc"):
+                raise ValueError(f"Method.eskf_tuning applies to the ESKF controllers only; "
+                                 f"{self.controller!r} runs no filter")
 
-    def make_controller(self):
-        """A fresh controller with these settings."""
+    def eskf_params(self, scenario):
+        """The :class:`~vs_lib.eskf.ESKFParams` of :attr:`eskf_tuning` for ``scenario``'s rates, or None.
+
+        ESKF-PRE steps at the state rate, the frames-only ESKF once per frame
+        (what ``"step-scaled"`` scales against the frame period).
+        """
+        if self.eskf_tuning is None:
+            return None
+        frame = 1.0 / scenario.camera_sensor.rate_hz
+        step = 1.0 / scenario.state_sensor.rate_hz if self.controller == "eskf-pre-vmpc" else frame
+        return tuning(self.eskf_tuning, step, frame)
+
+    def make_controller(self, scenario=None):
+        """A fresh controller with these settings.
+
+        ``scenario`` gives the rates that the ``"step-scaled"`` tuning needs
+        (the other tunings and settings do not use it).
+        """
         from vs_lib import controllers
 
-        if self.weights is None:
+        if self.eskf_tuning == TUNING_STEP_SCALED and scenario is None:
+            raise ValueError("Method.make_controller: eskf_tuning='step-scaled' needs the scenario (its rates)")
+        eskf_params = self.eskf_params(scenario) if self.eskf_tuning is not None else None
+        if self.weights is None and eskf_params is None:
             return controllers.make(self.controller)
         if self.controller == "ibvs-mpc":
             from vs_lib.ibvs_mpc import IBVSMPCController, IBVSMPCParams
@@ -101,8 +142,11 @@ class Method:
             return IBVSMPCController(IBVSMPCParams(phi=phi))
         from vs_lib.vmpc import VMPCController, VMPCParams
 
-        params = VMPCParams.paper_real() if self.weights == "real" else VMPCParams.with_weights(self.weights)
-        return VMPCController(prediction=self.controller == "eskf-pre-vmpc", params=params)
+        if self.weights is None:
+            params = VMPCParams()
+        else:
+            params = VMPCParams.paper_real() if self.weights == "real" else VMPCParams.with_weights(self.weights)
+        return VMPCController(prediction=self.controller == "eskf-pre-vmpc", params=params, eskf_params=eskf_params)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -117,8 +161,8 @@ class RunSpec:
     seed : int
         Seed of the run's ``numpy.random.Generator`` (>= 0).
     scenario : vs_lib.scenarios.Scenario
-        The mission as flown: the method's ``sigma2`` is applied by
-        :func:`with_noise` when the spec is made with :func:`spec`.
+        The mission as flown: the method's ``sigma2`` and ``noise`` are applied
+        by :func:`with_noise` when the spec is made with :func:`spec`.
     keep_trace : bool
         Return the run's time series (:class:`Trace`) for figures.
     """
@@ -134,25 +178,26 @@ class RunSpec:
             raise ValueError(f"RunSpec.seed must be an integer >= 0, got {self.seed!r}")
 
 
-def with_noise(scenario, sigma2: float | None):
-    """``scenario`` with the paper's measurement noise ``N(0, sigma2 I)`` on chi and on the velocity.
+def with_noise(scenario, sigma2: float | None, placement: str = NOISE_ON_STATE):
+    """``scenario`` with the added measurement noise ``N(0, sigma2 I)`` placed as ``placement`` says.
 
-    None leaves the scenario as it is (its own noise, if any, stays).
+    ``placement`` is ``"state"`` (the paper's: the measured velocity and Euler
+    angles) or ``"state+chi"`` (on ``chi`` too); see
+    :class:`vs_lib.sensors.MeasurementNoise`. It replaces the scenario's
+    ``added_noise``; the sensors' own settings stay. None leaves the scenario
+    as it is.
     """
     if sigma2 is None:
         return scenario
-    sigma2 = float(sigma2)
-    if not (math.isfinite(sigma2) and sigma2 >= 0):
-        raise ValueError(f"sigma2 must be a variance >= 0, got {sigma2}")
-    return scenario.replace(
-        state_sensor=dataclasses.replace(scenario.state_sensor, sigma_v=math.sqrt(sigma2)),
-        camera_sensor=dataclasses.replace(scenario.camera_sensor, sigma2_chi=sigma2))
+    if not (isinstance(sigma2, (int, float)) and math.isfinite(sigma2) and sigma2 >= 0):
+        raise ValueError(f"sigma2 must be None or a variance >= 0, got {sigma2!r}")
+    return scenario.replace(added_noise=MeasurementNoise(float(sigma2), placement))
 
 
 def spec(case: str, method: Method, seed: int, scenario, keep_trace: bool = False) -> RunSpec:
     """A :class:`RunSpec` whose scenario carries the method's measurement noise (:func:`with_noise`)."""
-    return RunSpec(case=case, method=method, seed=int(seed), scenario=with_noise(scenario, method.sigma2),
-                   keep_trace=keep_trace)
+    return RunSpec(case=case, method=method, seed=int(seed),
+                   scenario=with_noise(scenario, method.sigma2, method.noise), keep_trace=keep_trace)
 
 
 @dataclasses.dataclass
@@ -194,7 +239,8 @@ def _record(sp: RunSpec, metrics: dict | None, error: str | None = None) -> dict
     nan = math.nan
     rec = {
         "case": sp.case, "method": sp.method.label, "controller": sp.method.controller,
-        "weights": sp.method.weights, "sigma2": sp.method.sigma2, "seed": int(sp.seed),
+        "weights": sp.method.weights, "sigma2": sp.method.sigma2, "noise": sp.method.noise,
+        "eskf_tuning": sp.method.eskf_tuning, "seed": int(sp.seed),
         "scenario": sp.scenario.name,
         "success": bool(m.get("success", False)) and error is None,
         "failure_reason": f"error: {error}" if error else m.get("failure_reason"),
@@ -212,7 +258,7 @@ def run_one(sp: RunSpec) -> RunOutput:
     from vs_lib import simulate
 
     try:
-        res = simulate.run(sp.scenario, sp.method.make_controller(), seed=sp.seed)
+        res = simulate.run(sp.scenario, sp.method.make_controller(sp.scenario), seed=sp.seed)
     except Exception as exc:  # a bug or an invalid combination: recorded, not lost
         msg = f"{type(exc).__name__}: {exc}"
         print(f"run {sp.case} / {sp.method.label} / seed {sp.seed} raised:\n{traceback.format_exc()}",
@@ -324,35 +370,63 @@ def run_sweep(specs, jobs: int | None = None, client=None, progress: bool = True
 
 # ----------------------------------------------------------------------- records
 def _json_value(v):
+    """NaN and infinities as null, recursively through dicts, lists and tuples."""
     if isinstance(v, float) and not math.isfinite(v):
         return None
+    if isinstance(v, dict):
+        return {k: _json_value(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_json_value(x) for x in v]
     return v
 
 
+def _atomic_open(path, newline=None):
+    """A temporary file beside ``path``; :func:`_commit` renames it over ``path`` once written."""
+    tmp = f"{path}.tmp{os.getpid()}"
+    return tmp, open(tmp, "w", newline=newline)
+
+
+def _commit(tmp, path) -> None:
+    os.replace(tmp, path)
+
+
+def save_text(path, text: str) -> None:
+    """Write ``text`` to ``path`` (temporary file, then rename: never half-written)."""
+    tmp, fh = _atomic_open(path)
+    with fh:
+        fh.write(text)
+    _commit(tmp, path)
+
+
 def save_json(records, path, meta: dict | None = None) -> None:
-    """Write ``{"meta": meta, "records": records}`` to ``path`` (NaN as null)."""
-    doc = {"meta": meta or {}, "records": [{k: _json_value(v) for k, v in r.items()} for r in records]}
-    with open(path, "w") as fh:
-        json.dump(doc, fh, indent=1)
+    """Write ``{"meta": meta, "records": records}`` to ``path`` (NaN as null; temporary file, then rename)."""
+    doc = {"meta": _json_value(meta or {}), "records": [{k: _json_value(v) for k, v in r.items()} for r in records]}
+    tmp, fh = _atomic_open(path)
+    with fh:
+        json.dump(doc, fh, indent=1, allow_nan=False)
+    _commit(tmp, path)
 
 
 def load_json(path) -> tuple[list[dict], dict]:
     """The records and the meta of a file written by :func:`save_json` (null back to NaN)."""
     with open(path) as fh:
         doc = json.load(fh)
-    num = {"rmse_theta", "rmse_r", "max_abs_theta_err", "max_abs_r", "inspected_length_m", "sim_time_s",
+    num = {"rmse_theta", "rmse_r", "max_abs_theta_err", "max_abs_r", "time_off_pipe_s", "max_lateral_m",
+           "inspected_length_m", "sim_time_s",
            "wall_time_s", "realtime_factor", "mpc_solve_ms_median", "mpc_solve_ms_p95"}
     recs = [{k: (math.nan if v is None and k in num else v) for k, v in r.items()} for r in doc["records"]]
     return recs, doc.get("meta", {})
 
 
 def save_csv(records, path) -> None:
-    """Write the records to ``path`` as CSV with the header :data:`RECORD_FIELDS`."""
-    with open(path, "w", newline="") as fh:
+    """Write the records to ``path`` as CSV with the header :data:`RECORD_FIELDS` (temporary file, then rename)."""
+    tmp, fh = _atomic_open(path, newline="")
+    with fh:
         w = csv.DictWriter(fh, fieldnames=list(RECORD_FIELDS), extrasaction="ignore")
         w.writeheader()
         for r in records:
             w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+    _commit(tmp, path)
 
 
 def comparable(record: dict) -> dict:

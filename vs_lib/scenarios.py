@@ -16,7 +16,7 @@ from vs_lib.camera import Camera
 from vs_lib.features import FeatureRows
 from vs_lib.pipeline import Pipeline
 from vs_lib.quadrotor import QuadrotorParams, VelocityAutopilotParams
-from vs_lib.sensors import CameraSensorParams, StateSensorParams
+from vs_lib.sensors import NOISE_ON_STATE, CameraSensorParams, MeasurementNoise, StateSensorParams
 
 
 def height_for_width(camera: Camera, D: float, rho_d: float) -> float:
@@ -59,6 +59,10 @@ class Scenario:
     state_sensor : StateSensorParams
         Its ``rate_hz`` is also the controller's tick rate.
     camera_sensor : CameraSensorParams
+        The camera's own behaviour (rate, latency, detection noise, losses).
+    added_noise : MeasurementNoise
+        The study's added noise ``N(0, sigma^2 I)`` and its placement, on top
+        of both sensors' own settings (:meth:`sensor_params` combines them).
     autopilot : VelocityAutopilotParams
         The PX4-like velocity loop used by velocity-command controllers.
     physics_hz : float
@@ -82,7 +86,12 @@ class Scenario:
     lost_timeout_s : float
         Longest time without a full view of the pipe before the mission fails, s (> 0).
     max_lateral_m : float
-        Horizontal distance from the axis beyond which the vehicle has left the pipe, m (> 0).
+        Horizontal distance from the axis beyond which the vehicle has left the pipe, m (> 0):
+        the run stops at once ("left the pipe").
+    max_off_pipe_s : float
+        Longest total time the vehicle may fly with ``|lateral| > D/2`` (no
+        longer above the pipe, so not inspecting it) before the run fails "off
+        the pipe", s (> 0; :mod:`vs_lib.completion`).
     metrics_start_s : float
         RMSEs are computed from this time on, s (>= 0).
     vision_mode : str
@@ -104,6 +113,7 @@ class Scenario:
     state_sensor: StateSensorParams
     camera_sensor: CameraSensorParams
     autopilot: VelocityAutopilotParams
+    added_noise: MeasurementNoise = MeasurementNoise()
     physics_hz: float = 500.0
     v_hd: float = 0.5
     rho_d: float = 300.0
@@ -115,6 +125,7 @@ class Scenario:
     t_max: float = 200.0
     lost_timeout_s: float = 1.0
     max_lateral_m: float = 3.0
+    max_off_pipe_s: float = 1.0
     metrics_start_s: float = 0.0
     vision_mode: str = "silhouette"
     render: object = None
@@ -127,7 +138,7 @@ class Scenario:
                 raise ValueError(f"Scenario.{name} must be > 0 {unit}, got {v!r}")
 
         for name, unit in (("physics_hz", "Hz"), ("v_hd", "m/s"), ("rho_d", "px"), ("t_max", "s"),
-                           ("lost_timeout_s", "s"), ("max_lateral_m", "m")):
+                           ("lost_timeout_s", "s"), ("max_lateral_m", "m"), ("max_off_pipe_s", "s")):
             positive(name, unit)
         state_hz = self.state_sensor.rate_hz
         cam_hz = self.camera_sensor.rate_hz
@@ -161,6 +172,9 @@ class Scenario:
         if self.detector is not None and type(self.detector).__name__ != "DetectorParams":
             raise ValueError(f"Scenario.detector must be None or a vs_lib.detector.DetectorParams, got "
                              f"{type(self.detector).__name__}")
+        if not isinstance(self.added_noise, MeasurementNoise):
+            raise ValueError(f"Scenario.added_noise must be a vs_lib.sensors.MeasurementNoise, got "
+                             f"{type(self.added_noise).__name__}")
         if not callable(getattr(self.wind, "build", None)):
             raise ValueError(f"Scenario.wind must be wind parameters with build() (vs_lib.wind), got "
                              f"{type(self.wind).__name__}")
@@ -168,6 +182,10 @@ class Scenario:
     def replace(self, **changes) -> "Scenario":
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
+
+    def sensor_params(self) -> tuple[StateSensorParams, CameraSensorParams]:
+        """The sensors as flown: ``state_sensor`` and ``camera_sensor`` with :attr:`added_noise` applied."""
+        return self.added_noise.apply(self.state_sensor, self.camera_sensor)
 
     @property
     def inspection_length(self) -> float:
@@ -182,7 +200,7 @@ PAPER_THRUST_MAP_GAIN = 0.95
 
 
 def paper_sim(wind: bool = False, sigma2: float | None = None, camera_rate_hz: float = 15.0,
-              pipeline: Pipeline | None = None, **changes) -> Scenario:
+              pipeline: Pipeline | None = None, noise_placement: str = NOISE_ON_STATE, **changes) -> Scenario:
     """The paper's simulation set-up (Sec. V-B, Table II column S).
 
     1.5 kg Iris-like vehicle with a 5 % thrust-map error, the 848x480 camera,
@@ -194,31 +212,37 @@ def paper_sim(wind: bool = False, sigma2: float | None = None, camera_rate_hz: f
     wind : bool
         The paper's wind case: mean 3 m/s along +y_W, variance 0.04 (m/s)^2.
     sigma2 : float or None
-        The paper's added measurement noise ``N(0, sigma^2 I)`` (0.001, 0.01):
-        on ``chi`` (camera) and on the measured velocity (the ESKF's ``y``).
+        The paper's added measurement noise ``N(0, sigma^2 I)`` (0.001, 0.01),
+        placed as ``noise_placement`` says (:class:`vs_lib.sensors.MeasurementNoise`).
         None: exact measurements.
     camera_rate_hz : float
         Frame rate, Hz.
     pipeline : Pipeline, optional
         Another track (default ``Pipeline.paper_sim_track()``).
+    noise_placement : str
+        ``"state"`` (default): the paper's placement, on the measured velocity
+        and Euler angles, none added on ``chi``; ``"state+chi"``: on ``chi``
+        too (a robustness case, :data:`vs_lib.sensors.NOISE_PLACEMENTS`).
     **changes
         Any other :class:`Scenario` field.
     """
     cam = Camera.paper_sim()
     pipe = pipeline or Pipeline.paper_sim_track()
     rho_d = 300.0
-    noise = 0.0 if sigma2 is None else float(sigma2)
-    if noise < 0:
-        raise ValueError(f"sigma2 must be >= 0 (a variance), got {sigma2}")
+    if sigma2 is not None and not (isinstance(sigma2, (int, float)) and math.isfinite(sigma2) and sigma2 >= 0):
+        raise ValueError(f"sigma2 must be None or a variance >= 0, got {sigma2!r}")
+    noise = MeasurementNoise(0.0 if sigma2 is None else float(sigma2), noise_placement)
     fields = dict(
-        name="paper-sim" + ("-wind" if wind else "") + (f"-s2={sigma2:g}" if sigma2 else ""),
+        name="paper-sim" + ("-wind" if wind else "") + (f"-s2={sigma2:g}" if sigma2 else "")
+             + ("-chi" if noise.on_chi else ""),
         vehicle=dataclasses.replace(QuadrotorParams.iris(), thrust_map_gain=PAPER_THRUST_MAP_GAIN),
         camera=cam,
         rows=FeatureRows.for_camera(cam),
         pipeline=pipe,
         wind=wind_models.GaussianGust.paper().params if wind else wind_models.NoWindParams(),
-        state_sensor=StateSensorParams(rate_hz=100.0, sigma_v=math.sqrt(noise)),
-        camera_sensor=CameraSensorParams(rate_hz=camera_rate_hz, sigma2_chi=noise),
+        state_sensor=StateSensorParams(rate_hz=100.0),
+        camera_sensor=CameraSensorParams(rate_hz=camera_rate_hz),
+        added_noise=noise,
         autopilot=VelocityAutopilotParams(),
         physics_hz=500.0,
         v_hd=0.5,

@@ -9,6 +9,14 @@
   outliers (a false edge on a row, as in the paper's Fig. 10, which the
   detector does *not* flag: an estimator has to reject it).
 
+* :class:`MeasurementNoise`: the comparative study's *added* noise
+  ``N(0, sigma^2 I)`` and where it goes. The paper (Sec. V-A) adds it to the
+  simulator's ground-truth state measurement; the authors' simulation code
+  adds it to the three velocities and the three Euler angles of the state
+  message and nothing to the features, which come from the camera's own
+  detection (placement ``"state"``, the default). ``"state+chi"`` also adds it
+  to ``chi``: a robustness case of ours, never the paper's experiment.
+
 All randomness comes from the ``numpy.random.Generator`` given to ``reset``.
 """
 
@@ -91,6 +99,72 @@ class StateMeasurement:
     v: np.ndarray
     psi: np.ndarray
     omega: np.ndarray
+
+
+#: The paper's placement of the added noise: the state sensor's velocity and Euler angles only.
+NOISE_ON_STATE = "state"
+#: Robustness case (ours): the same noise on the state sensor *and* on every delivered ``chi``.
+NOISE_ON_STATE_AND_CHI = "state+chi"
+NOISE_PLACEMENTS = (NOISE_ON_STATE, NOISE_ON_STATE_AND_CHI)
+
+
+@dataclasses.dataclass(frozen=True)
+class MeasurementNoise:
+    """The study's added measurement noise ``N(0, sigma^2 I)`` and where it is added.
+
+    The noise is added on top of the sensors' own settings (a camera model's
+    detection noise stays as it is). Everything downstream sees the noisy
+    values: the ESKF's velocity measurement, the attitude that builds the
+    image Jacobian of the feature predictor (Eq. 16) and of the filter, and the
+    MPC's initial state. Body rates get no added noise (neither in the
+    authors' code).
+
+    Attributes
+    ----------
+    sigma2 : float
+        Variance ``sigma^2`` (>= 0): (m/s)^2 on each velocity component, rad^2
+        on each Euler angle and, with ``"state+chi"``, rad^2 on ``theta`` and
+        normalized^2 on ``r``. The paper's values are 0.001 and 0.01.
+    placement : str
+        :data:`NOISE_ON_STATE` (the paper's: velocity and Euler angles of the
+        state measurement) or :data:`NOISE_ON_STATE_AND_CHI` (also on ``chi``).
+    """
+
+    sigma2: float = 0.0
+    placement: str = NOISE_ON_STATE
+
+    def __post_init__(self):
+        if not (isinstance(self.sigma2, (int, float)) and math.isfinite(self.sigma2) and self.sigma2 >= 0):
+            raise ValueError(f"MeasurementNoise.sigma2 must be a variance >= 0, got {self.sigma2!r}")
+        if self.placement not in NOISE_PLACEMENTS:
+            raise ValueError(f"MeasurementNoise.placement must be one of {NOISE_PLACEMENTS}, "
+                             f"got {self.placement!r}")
+
+    @property
+    def on_chi(self) -> bool:
+        """True when ``chi`` gets the noise too (the robustness case)."""
+        return self.placement == NOISE_ON_STATE_AND_CHI and self.sigma2 > 0
+
+    def apply(self, state: "StateSensorParams", camera: "CameraSensorParams"):
+        """The sensor parameters with this noise added: ``(StateSensorParams, CameraSensorParams)``.
+
+        Variances add: a sensor's own ``sigma_v``, ``sigma_psi`` and ``sigma2_chi``
+        are kept and this noise comes on top.
+        """
+        if self.sigma2 == 0:
+            return state, camera
+        s2 = float(self.sigma2)
+        state = dataclasses.replace(state, sigma_v=math.sqrt(state.sigma_v ** 2 + s2),
+                                    sigma_psi=math.sqrt(state.sigma_psi ** 2 + s2))
+        if self.on_chi:
+            camera = dataclasses.replace(camera, sigma2_chi=camera.sigma2_chi + s2)
+        return state, camera
+
+    def describe(self) -> str:
+        """A short text, e.g. ``"sigma^2 = 0.001 on v, psi"``."""
+        if self.sigma2 == 0:
+            return "no added noise"
+        return f"sigma^2 = {self.sigma2:g} on v, psi" + (", chi" if self.on_chi else "")
 
 
 class StateSensor:

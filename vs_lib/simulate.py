@@ -38,6 +38,7 @@ import time
 import numpy as np
 
 from vs_lib.commands import CtbrCommand, VelocityCommand
+from vs_lib.completion import OFF_PIPE, OffPipeClock, off_pipe_outcome
 from vs_lib.quadrotor import Quadrotor, VelocityAutopilot
 from vs_lib.sensors import (EVENT_LOST, EVENT_NAMES, EVENT_OUTLIER, EVENT_PARTIAL, CameraSensor,
                             StateSensor)
@@ -45,9 +46,11 @@ from vs_lib.vision import FULL, NONE, PARTIAL, observe_pipeline
 
 _STATUS_CODE = {FULL: 0, PARTIAL: 1, NONE: 2}
 
-#: Failure reasons reported in ``metrics["failure_reason"]``.
+#: Failure reasons reported in ``metrics["failure_reason"]`` (and :data:`vs_lib.completion.OFF_PIPE`:
+#: more than ``scenario.max_off_pipe_s`` in total with ``|lateral| > D/2``).
 CRASH, LOST, LEFT_PIPE, TIMEOUT, BAD_COMMAND = ("crash", "pipe lost", "left the pipe", "time out",
                                                 "non-finite command")
+FAILURE_REASONS = (CRASH, LOST, LEFT_PIPE, OFF_PIPE, TIMEOUT, BAD_COMMAND)
 
 
 @dataclasses.dataclass
@@ -223,9 +226,10 @@ def run(scenario, controller, seed: int = 0, progress=None) -> Result:
     quad.reset(p=p0, v=np.zeros(3), psi=psi0, omega=np.zeros(3))
     autopilot = VelocityAutopilot(sc.vehicle, sc.autopilot)
     autopilot.reset()
-    state_sensor = StateSensor(sc.state_sensor)
+    state_params, camera_params = sc.sensor_params()      # the sensors with the added noise
+    state_sensor = StateSensor(state_params)
     state_sensor.reset(rng_state)
-    cam_sensor = CameraSensor(sc.camera_sensor, sc.camera, pipe.D)
+    cam_sensor = CameraSensor(camera_params, sc.camera, pipe.D)
     cam_sensor.reset(rng_cam)
     if hasattr(ctrl, "seed"):
         ctrl.seed(rng_ctrl)
@@ -270,6 +274,7 @@ def run(scenario, controller, seed: int = 0, progress=None) -> Result:
     s_hint = sc.start_s
     s_goal = pipe.length - sc.end_margin
     lost_since = None
+    off_pipe = OffPipeClock(0.5 * pipe.D, sc.max_off_pipe_s, dt_tick)
     failure = None
     success = False
     diag_keys = None
@@ -306,6 +311,9 @@ def run(scenario, controller, seed: int = 0, progress=None) -> Result:
             break
         if abs(log.lateral[k]) > sc.max_lateral_m:
             failure = LEFT_PIPE
+            break
+        if off_pipe.tick(log.lateral[k]):
+            failure = OFF_PIPE
             break
         if view.status == FULL:
             lost_since = None
@@ -389,8 +397,12 @@ def compute_metrics(log: Log, scenario, success: bool, failure, wall_time_s: flo
 
     RMSEs are over the ticks from ``scenario.metrics_start_s`` on where the
     pipe is fully visible, of ``theta - pi/2`` (rad) and ``r`` (normalized),
-    against the ground-truth features.
+    against the ground-truth features. ``time_off_pipe_s`` (s) and
+    ``max_lateral_m`` (m) are over the whole run, by the criterion of
+    :mod:`vs_lib.completion`; ``max_abs_r`` is over the ticks with a full view.
     """
+    off = off_pipe_outcome(log.lateral[np.isfinite(log.lateral)], 0.5 * scenario.pipeline.D,
+                           1.0 / scenario.state_sensor.rate_hz, scenario.max_off_pipe_s)
     ok = (log.view_status == 0) & (log.t >= scenario.metrics_start_s)
     th = log.chi_true[ok, 0] - math.pi / 2
     r = log.chi_true[ok, 1]
@@ -412,6 +424,8 @@ def compute_metrics(log: Log, scenario, success: bool, failure, wall_time_s: flo
         "mpc_solve_ms_p95": float(np.percentile(solve, 95)) if solve.size else math.nan,
         "max_abs_r": float(np.max(np.abs(r))) if r.size else math.nan,
         "max_abs_theta_err": float(np.max(np.abs(th))) if th.size else math.nan,
+        "time_off_pipe_s": off.time_off_pipe_s,
+        "max_lateral_m": off.max_lateral_m,
         "frames": int(ev.size),
         "frames_lost": int(np.sum(ev == EVENT_LOST)),
         "frames_outlier": int(np.sum(ev == EVENT_OUTLIER)),
