@@ -50,7 +50,9 @@ def test_the_study_lists_every_method_and_case():
     assert all(sp.scenario.sensor_params()[1].sigma2_chi == 0.0 for sp in specs if sp.case in study.SIM_CASES)
     # the headline tuning on every ESKF row, the sigma^2 = 0 rows flown
     assert {sp.method.eskf_tuning for sp in specs if sp.method.controller.startswith("eskf")} == {"authors"}
-    assert ("wind", study.label(study.ESKF_PRE_VMPC, 0.0, "authors")) in cells
+    assert ("wind", study.label(study.ESKF_PRE_VMPC, 0.0, "authors")) not in cells      # floors: extended only
+    floors = {(sp.case, sp.method.label) for sp in study.paper_study(study.StudyConfig(seeds=1, noise_free_rows=True))}
+    assert {(c, m) for c in study.SIM_CASES for m in study.sim_methods(noise_free=True)} <= floors
     same = study.paper_study(study.StudyConfig(seeds=1, weights="conservative", noise_for_all=True))
     assert all(sp.method.weights == "conservative" for sp in same if sp.case in study.SIM_CASES
                and sp.method.weights and study.AGGRESSIVE_TAG not in sp.method.label)
@@ -63,6 +65,7 @@ def test_the_extended_study_adds_robustness_rows_and_tunings():
     base_cells = {(sp.case, sp.method.label) for sp in base}
     ext_specs = {(sp.case, sp.method.label): sp for sp in ext}
     assert base_cells < set(ext_specs)
+    assert ("wind-free", study.label(study.ESKF_VMPC, 0.0, "authors")) in ext_specs
     for case in study.SIM_CASES:
         for m in (study.ESKF_VMPC, study.ESKF_PRE_VMPC):
             for s2 in study.NOISE_LEVELS:
@@ -228,7 +231,8 @@ def test_quick_study_end_to_end_writes_every_file(tmp_path):
     md = (out / "results.md").read_text()
     assert "quick mode" in md and md.count("**(") == 5
     assert "|lateral| <= D/2" in md and "## Claim (c) in numbers" in md and "PRE / VMPC" in md
-    assert len(doc["meta"]["noise_sensitivity"]) == 8
+    sens = doc["meta"]["noise_sensitivity"]        # no sigma^2 = 0 floors in the default: their RMSE is null
+    assert len(sens) == 8 and all(x["rmse"][0] is None and x["x_lo"] is None for x in sens)
     figs = ["rmse_sim.png", "rmse_small_vehicle.png", "solve_times.png"]
     figs += [f"{k}_{c}.png" for c in ("wind_free", "wind", "sp_nw", "sp_w", "bp") for k in ("features", "paths")]
     for f in figs:

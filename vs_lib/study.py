@@ -14,9 +14,7 @@ angles; none added on ``chi``, :class:`vs_lib.sensors.MeasurementNoise`), as
 the paper only for the ESKF methods unless ``noise_for_all``. The ESKF runs
 the headline tuning (``StudyConfig.tuning``, default ``"authors"``: the
 numbers of the authors' code, :meth:`vs_lib.eskf.ESKFParams.authors`, the
-code the paper's numbers came from). Each ESKF method is also flown with
-``sigma^2 = 0`` (``noise_free_rows``), the floor against which claim (c)'s
-noise sensitivity is measured. Weights (``weights``):
+code the paper's numbers came from). Weights (``weights``):
 
 * ``"paper"``: Table III as the paper applied it: aggressive for
   ESKF-PRE-VMPC (both cases) and ESKF-VMPC (wind-free), conservative for
@@ -32,7 +30,9 @@ degraded analog camera carrying its own ``sigma^2 = 0.001`` on ``chi`` (the
 link's detection error) and motion capture an exact state.
 
 **Extended** (``extended=True``, ``reproduce --extended``) adds, beside the
-paper's rows: the robustness rows (the same noise on ``chi`` too,
+paper's rows: the ESKF methods with ``sigma^2 = 0``, the noise-free floor
+against which claim (c)'s noise sensitivity is measured (also alone with
+``noise_free_rows``); the robustness rows (the same noise on ``chi`` too,
 ``"state+chi"``), and the other ESKF tunings (``"as-printed"`` and
 ``"step-scaled"``) at ``sigma^2 = 0``, 0.001 and 0.01 and on the small
 vehicle. ESKF-VMPC is not flown ``"step-scaled"``: its filter steps once per
@@ -94,7 +94,7 @@ def label(method: str, sigma2: float | None = None, tuning: str | None = None, n
     return base + (f" [{', '.join(tags)}]" if tags else "")
 
 
-def sim_methods(tuning: str = HEADLINE_TUNING, noise_free: bool = True) -> tuple:
+def sim_methods(tuning: str = HEADLINE_TUNING, noise_free: bool = False) -> tuple:
     """Labels of the paper's simulation rows (without the probes) for a headline tuning."""
     levels = ((0.0,) if noise_free else ()) + NOISE_LEVELS
     return (IBVS, IBVS_MPC) + tuple(label(m, s, tuning) for m in (ESKF_VMPC, ESKF_PRE_VMPC) for s in levels)
@@ -135,7 +135,7 @@ class StudyConfig:
     tuning : str
         The headline ESKF tuning of the paper's rows, one of :data:`vs_lib.eskf.TUNINGS`.
     noise_free_rows : bool
-        Fly the ESKF methods with ``sigma^2 = 0`` too (claim (c)'s floor).
+        Fly the ESKF methods with ``sigma^2 = 0`` too (claim (c)'s floor; always with ``extended``).
     extended : bool
         Add the robustness rows and the other tunings (see the module docstring).
     """
@@ -146,7 +146,7 @@ class StudyConfig:
     noise_for_all: bool = False
     quick_segments: int = 3
     tuning: str = HEADLINE_TUNING
-    noise_free_rows: bool = True
+    noise_free_rows: bool = False
     extended: bool = False
 
     def __post_init__(self):
@@ -177,7 +177,7 @@ class StudyConfig:
         extra = ("; extended: noise on chi too, and the other ESKF tunings" if self.extended else "")
         return (f"{self.n_seeds} seed(s) per method and case (seeds 0-{self.n_seeds - 1}); {track}; {weights}; "
                 f"{noise}; ESKF tuning '{self.tuning}'"
-                + ("; ESKF methods also noise-free" if self.noise_free_rows else "") + extra
+                + ("; ESKF methods also noise-free" if (self.noise_free_rows or self.extended) else "") + extra
                 + "; small-vehicle cases on their whole tracks with the degraded analog camera.")
 
 
@@ -224,7 +224,7 @@ def methods_for(case: str, config: StudyConfig) -> list[ex.Method]:
     out = [ex.Method(label(IBVS, base_noise), "ibvs", None, base_noise),
            ex.Method(label(IBVS_MPC, base_noise), "ibvs-mpc", _sim_weights(config.weights, IBVS_MPC, case),
                      base_noise)]
-    levels = ((0.0,) if config.noise_free_rows else ()) + NOISE_LEVELS
+    levels = ((0.0,) if (config.noise_free_rows or config.extended) else ()) + NOISE_LEVELS
     for name, ctrl in _ESKF_ROWS:
         w = _sim_weights(config.weights, name, case)
         out += [_eskf_row(name, ctrl, w, s2, tun) for s2 in levels]
