@@ -42,8 +42,10 @@ def test_every_control_maps_to_its_field(config):
     cfg = config
     for key, value, check in [
         ("wind", True, lambda c: type(c.scenario.wind).__name__ == "GaussianGustParams"),
-        ("sigma2", 0.01, lambda c: c.scenario.camera_sensor.sigma2_chi == 0.01 and
-         c.scenario.state_sensor.sigma_v == pytest.approx(0.1)),
+        ("sigma2", 0.01, lambda c: c.scenario.added_noise.sigma2 == 0.01 and
+         c.scenario.sensor_params()[0].sigma_psi == pytest.approx(0.1) and
+         c.scenario.sensor_params()[1].sigma2_chi == 0.0),          # the paper's placement: not on chi
+        ("noise_on", "state+chi", lambda c: c.scenario.added_noise.placement == "state+chi"),
         ("camera_hz", 30.0, lambda c: c.scenario.camera_sensor.rate_hz == 30.0),
         ("p_dropout", 0.2, lambda c: c.scenario.camera_sensor.p_dropout == 0.2),
         ("phi_theta", 0.5, lambda c: c.vmpc.phi[0] == 0.5),
@@ -56,6 +58,11 @@ def test_every_control_maps_to_its_field(config):
     ]:
         new = ws.apply_control(cfg, key, value)
         assert check(new), key
+    # the two noise controls compose in either order
+    both = ws.apply_control(ws.apply_control(cfg, "noise_on", "state+chi"), "sigma2", 0.001)
+    assert both.scenario.sensor_params()[1].sigma2_chi == 0.001
+    other = ws.apply_control(ws.apply_control(cfg, "sigma2", 0.001), "noise_on", "state+chi")
+    assert other.scenario.added_noise == both.scenario.added_noise
 
 
 def test_mission_panel_reruns_on_a_slider_and_redraws(config):

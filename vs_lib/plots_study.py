@@ -33,8 +33,12 @@ _CYCLE = ("#17becf", "#e377c2", "#2ca02c", "#ff7f0e")
 
 
 def method_color(label: str, i: int = 0) -> str:
-    """Colour of a method label (a fixed one for the paper's methods)."""
-    return METHOD_COLORS.get(label, METHOD_COLORS.get(label.split("(")[0], _CYCLE[i % len(_CYCLE)]))
+    """Colour of a method label (a fixed one for the paper's methods, whatever their ESKF tuning tag)."""
+    if label in METHOD_COLORS:
+        return METHOD_COLORS[label]
+    base, _, tags = label.partition(" [")
+    key = base + (" [aggressive]" if "aggressive" in tags else "")
+    return METHOD_COLORS.get(key, METHOD_COLORS.get(base.split("(")[0], _CYCLE[i % len(_CYCLE)]))
 
 
 def plot_rmse_bars(records, cases=None, methods=None, fig=None) -> Figure:

@@ -18,6 +18,7 @@ from matplotlib.figure import Figure
 
 from vs_lib import scenarios, simulate
 from vs_lib.eskf import ESKFParams
+from vs_lib.sensors import NOISE_ON_STATE, NOISE_PLACEMENTS
 from vs_lib.estimation import MODES, EstimatingTruthController
 from vs_lib.plots_estimation import estimate_rmse, plot_disturbance, plot_estimate
 from vs_lib.panel_output import PanelDisplay, float_slider, show_error, png_output as _png_output
@@ -45,8 +46,11 @@ class EskfPanel(PanelDisplay):
       breaks it shows the error.
     * ``"S_k_scale"``: factor on ``S_k``, the process-noise bound per step.
     * ``"camera_rate"``: frame rate, Hz (the state and filter rate is 100 Hz).
-    * ``"sigma2"``: the paper's measurement-noise variance ``sigma^2`` on
-      ``chi`` and on the measured velocity (0: exact measurements).
+    * ``"sigma2"``: the paper's added measurement noise ``sigma^2``, placed
+      as ``"noise_on"`` says (0: exact measurements).
+    * ``"noise_on"``: a dropdown, ``"state"`` (the paper's placement: the
+      measured velocity and Euler angles, nothing added on ``chi``) or
+      ``"state+chi"`` (on every frame's ``chi`` too).
     * ``"mode"``: a dropdown, ``"eskf-pre"`` (the paper's ESKF-PRE),
       ``"eskf"`` (filter on frames only) or ``"hold"`` (no filter).
 
@@ -96,6 +100,8 @@ class EskfPanel(PanelDisplay):
             "S_k_scale": logslider("S_k scale"),
             "camera_rate": fslider(15.0, 1.0, 100.0, 1.0, "camera rate (Hz)", ".0f"),
             "sigma2": fslider(0.01, 0.0, 0.02, 0.0005, "noise variance σ²", ".4f"),
+            "noise_on": ipw.Dropdown(options=list(NOISE_PLACEMENTS), value=NOISE_ON_STATE, description="noise on",
+                                     style=style, layout=layout),
             "mode": ipw.Dropdown(options=list(MODES), value="eskf-pre", description="estimator",
                                  style=style, layout=layout),
         }
@@ -120,7 +126,7 @@ class EskfPanel(PanelDisplay):
     def build_scenario(self):
         """``scenarios.paper_sim`` with the slider's noise and frame rate and ``t_max`` (raises ValueError)."""
         s2 = float(self.sliders["sigma2"].value)
-        return scenarios.paper_sim(sigma2=s2 if s2 > 0 else None,
+        return scenarios.paper_sim(sigma2=s2 if s2 > 0 else None, noise_placement=self.sliders["noise_on"].value,
                                    camera_rate_hz=float(self.sliders["camera_rate"].value), t_max=self.t_max)
 
     def _on_change(self, _change):

@@ -39,6 +39,7 @@ from vs_lib.eskf import ESKFParams
 from vs_lib.model import GRAVITY
 from vs_lib.panel_output import PanelDisplay, mission_rows, png_output, show_error, table_output
 from vs_lib.pipeline import Pipeline
+from vs_lib.sensors import NOISE_PLACEMENTS
 from vs_lib.vmpc import VMPCParams
 from vs_lib.wind import GaussianGust, NoWindParams
 
@@ -147,12 +148,6 @@ def _wind(on: bool):
     return GaussianGust.paper().params if on else NoWindParams()
 
 
-def _noise(cfg: StudioConfig, sigma2: float) -> StudioConfig:
-    """The paper's measurement noise on chi and on the velocity (both sensors)."""
-    cfg = replace_path(cfg, "scenario.camera_sensor.sigma2_chi", float(sigma2))
-    return replace_path(cfg, "scenario.state_sensor.sigma_v", math.sqrt(float(sigma2)))
-
-
 #: The controls: key -> (label, kind, options, field path or setter). ``kind`` is "float" (min, max, step),
 #: "int" (min, max), "choice" (values) or "toggle". Ranges reach past the valid values on purpose:
 #: an invalid one shows the parameter class's message in the panel.
@@ -160,7 +155,8 @@ CONTROLS = {
     "method": ("method", "choice", METHODS, "method"),
     "wind": ("paper's wind (3 m/s, +y_W)", "toggle", None,
              lambda cfg, v: replace_path(cfg, "scenario.wind", _wind(bool(v)))),
-    "sigma2": ("added noise σ²", "choice", (0.0, 0.001, 0.01), _noise),
+    "sigma2": ("added noise σ²", "choice", (0.0, 0.001, 0.01), "scenario.added_noise.sigma2"),
+    "noise_on": ("noise added to", "choice", NOISE_PLACEMENTS, "scenario.added_noise.placement"),
     "camera_hz": ("camera rate (Hz)", "float", (1.0, 150.0, 1.0), "scenario.camera_sensor.rate_hz"),
     "p_dropout": ("frame dropout", "float", (0.0, 0.9, 0.05), "scenario.camera_sensor.p_dropout"),
     "phi_theta": ("φ_θ (VMPC)", "float", (-0.5, 3.0, 0.05), "vmpc.phi[0]"),
@@ -174,14 +170,12 @@ CONTROLS = {
 }
 
 #: The controls of each side of :class:`ComparePanel` (a compact subset).
-COMPARE_KEYS = ("method", "wind", "sigma2", "camera_hz", "phi_r", "R1_chi")
+COMPARE_KEYS = ("method", "wind", "sigma2", "noise_on", "camera_hz", "phi_r", "R1_chi")
 
 
 def _initial(cfg: StudioConfig, key: str):
     if key == "wind":
         return type(cfg.scenario.wind).__name__ != "NoWindParams"
-    if key == "sigma2":
-        return float(cfg.scenario.camera_sensor.sigma2_chi)
     if key == "R1_chi":
         return float(cfg.eskf.R1[0])
     return get_path(cfg, CONTROLS[key][3])
@@ -325,8 +319,8 @@ def _summary_rows(cfg: StudioConfig, res) -> list[tuple[str, str]]:
     m = res.metrics
     sc = cfg.scenario
     rows = [("method", res.controller),
-            ("camera", f"{sc.camera_sensor.rate_hz:g} Hz, σ² = {sc.camera_sensor.sigma2_chi:g}, "
-                       f"dropout {sc.camera_sensor.p_dropout:g}"),
+            ("camera", f"{sc.camera_sensor.rate_hz:g} Hz, dropout {sc.camera_sensor.p_dropout:g}"),
+            ("added noise", sc.added_noise.describe()),
             ("wind", type(sc.wind).__name__.replace("Params", ""))]
     if cfg.method in ("eskf-pre-vmpc", "eskf-vmpc"):
         rows.append(("VMPC", f"φ_θ = {cfg.vmpc.phi[0]:g}, φ_r = {cfg.vmpc.phi[1]:g}, N = {cfg.vmpc.ocp.N}, "
