@@ -67,6 +67,9 @@ def test_method_eskf_tuning_builds_the_preset(short):
     frames = ex.Method("v", "eskf-vmpc", None, eskf_tuning="step-scaled")
     assert frames.make_controller(short).estimator.params == ESKFParams.as_printed()
     assert ex.Method("v", "eskf-vmpc").make_controller().estimator.params == ESKFParams()
+    # the presets that do not depend on the rates need no scenario
+    real = ex.Method("p", "eskf-pre-vmpc", "real", eskf_tuning="authors").make_controller()
+    assert real.estimator.params == ESKFParams.authors()
     with pytest.raises(ValueError, match="needs the scenario"):
         scaled.make_controller()
     with pytest.raises(ValueError, match="eskf_tuning applies to the ESKF controllers only"):

@@ -27,7 +27,7 @@ def main(argv=None) -> int:
                                      "seeds; write results.json, results.csv, results.md (tables and computed "
                                      "verdicts on the paper's claims) and figures/ to --out.")
     rep.add_argument("--quick", action="store_true",
-                     help="1 seed and the first 3 segments of the simulation track (about a minute on 2 cores)")
+                     help="1 seed and the first 3 segments (--segments) of the simulation track, every method and case")
     rep.add_argument("--segments", type=_positive_int, default=3,
                      help="with --quick: segments of the simulation track to fly, 1-8 (default 3)")
     rep.add_argument("--extended", action="store_true",

@@ -117,6 +117,8 @@ class Method:
         """
         if self.eskf_tuning is None:
             return None
+        if self.eskf_tuning != TUNING_STEP_SCALED:      # the other presets do not depend on the rates
+            return tuning(self.eskf_tuning, 1.0, 1.0)
         frame = 1.0 / scenario.camera_sensor.rate_hz
         step = 1.0 / scenario.state_sensor.rate_hz if self.controller == "eskf-pre-vmpc" else frame
         return tuning(self.eskf_tuning, step, frame)
