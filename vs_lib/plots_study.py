@@ -102,7 +102,9 @@ def plot_rmse_bars(records, cases=None, methods=None, fig=None) -> Figure:
         ax.set_ylim(0, 1.15 * top)
         ax.grid(True, axis="y", linewidth=0.3)
     axes[1].set_xticks(x0, cases)
-    axes[0].legend(fontsize=7, ncol=min(4, len(methods)), loc="upper left")
+    # the legend below the axes, so that it never covers a bar
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, ncol=min(4, len(methods)), loc="outside lower center")
     axes[0].set_title("Feature RMSE per method and case (bars: mean over completed seeds, whiskers: std)",
                       fontsize=10)
     return fig
