@@ -21,7 +21,8 @@ def _chi_rmse(log):
 
 @pytest.mark.parametrize("rate_hz,sigma2", [(5.0, 0.001), (15.0, 0.01)])
 def test_eskf_pre_beats_holding_the_last_frame(rate_hz, sigma2):
-    sc = scenarios.paper_sim(sigma2=sigma2, camera_rate_hz=rate_hz, t_max=20.0)
+    """With noisy frames (the noise on chi too), the filter's estimate beats holding the last noisy frame."""
+    sc = scenarios.paper_sim(sigma2=sigma2, noise_placement="state+chi", camera_rate_hz=rate_hz, t_max=20.0)
     hold = _chi_rmse(simulate.run(sc, EstimatingTruthController("hold"), seed=3).log)
     pre = _chi_rmse(simulate.run(sc, EstimatingTruthController("eskf-pre"), seed=3).log)
     assert pre[0] < hold[0] and pre[1] < hold[1], (pre, hold)

@@ -1,7 +1,6 @@
 """Behaviour of the pipeline track (vs_lib.pipeline) and its world plots (vs_lib.plots_world)."""
 
 import math
-import time
 
 import matplotlib
 
@@ -187,24 +186,21 @@ def test_nearest_with_hint(paper):
     assert s == 0.0 and dist == pytest.approx(3.0, abs=1e-9)
 
 
-def test_nearest_is_fast(paper):
-    """Target: < 50 us per call on the 64 m paper track (the simulator calls it at >= 100 Hz)."""
+def test_nearest_with_a_hint_finds_the_global_answer(paper):
+    """The simulator's fast path (a search near the previous arc length) agrees with the global search.
+
+    Its speed is measured by ``benchmarks/nearest_speed.py``, not asserted here (no wall-clock tests).
+    """
     rng = np.random.default_rng(0)
     s_true = np.linspace(1.0, 63.0, 400)
     pts = paper.point_at(s_true) + rng.normal(0, 0.5, (400, 3)) + np.array([0, 0, 2.3])
-    best_global, best_hint = np.inf, np.inf
-    for _ in range(5):
-        t0 = time.perf_counter()
-        for p in pts:
-            paper.nearest(p)
-        best_global = min(best_global, (time.perf_counter() - t0) / len(pts))
-        t0 = time.perf_counter()
-        hint = None
-        for p in pts:
-            hint = paper.nearest(p, s_hint=hint)[0]
-        best_hint = min(best_hint, (time.perf_counter() - t0) / len(pts))
-    assert best_global < 50e-6, f"nearest() takes {best_global * 1e6:.1f} us per call"
-    assert best_hint < 50e-6, f"nearest(s_hint=...) takes {best_hint * 1e6:.1f} us per call"
+    hint = None
+    for p in pts:
+        s_glob, q_glob, _, d_glob = paper.nearest(p)
+        s_hint, q_hint, _, d_hint = paper.nearest(p, s_hint=hint)
+        assert d_hint == pytest.approx(d_glob, abs=1e-9)
+        np.testing.assert_allclose(q_hint, q_glob, atol=1e-9)
+        hint = s_hint
 
 
 # ------------------------------------------------------------------ pieces
