@@ -14,7 +14,7 @@ angles; none added on ``chi``, :class:`vs_lib.sensors.MeasurementNoise`), as
 the paper only for the ESKF methods unless ``noise_for_all``. The ESKF runs
 the headline tuning (``StudyConfig.tuning``, default ``"authors"``: the
 numbers of the authors' code, :meth:`vs_lib.eskf.ESKFParams.authors`, the
-code the paper's numbers came from). Weights (``weights``):
+public code, the closest record of the filter behind the paper's numbers). Weights (``weights``):
 
 * ``"paper"``: Table III as the paper applied it: aggressive for
   ESKF-PRE-VMPC (both cases) and ESKF-VMPC (wind-free), conservative for
@@ -56,8 +56,6 @@ import os
 import platform
 import time
 
-import numpy as np
-
 from vs_lib import experiments as ex
 from vs_lib import scenarios
 from vs_lib.eskf import TUNING_AUTHORS, TUNING_STEP_SCALED, TUNINGS
@@ -68,7 +66,7 @@ SIM_CASES = ("wind-free", "wind")
 REAL_CASES = scenarios.PAPER_REAL_CASES
 WEIGHT_MODES = ("paper", "aggressive", "conservative")
 NOISE_LEVELS = (0.001, 0.01)
-#: The tuning the paper's numbers came from: the authors' code (see the module docstring).
+#: The headline tuning: the numbers of the authors' public code (see the module docstring).
 HEADLINE_TUNING = TUNING_AUTHORS
 
 #: Row labels, in the order of the paper's Fig. 6.
@@ -651,9 +649,10 @@ def results_markdown(config: StudyConfig, records, cl, specs, figures: list[str]
         "measurement (the three velocities and the three Euler angles), none on the image features, which carry "
         "only the camera's own detection error (none in the simulation, the analog link's on the small vehicle). "
         f"The ESKF runs the '{config.tuning}' tuning"
-        + (" (the numbers of the authors' code, from which the paper's results came: q = 1e-8 on every "
+        + (" (the numbers of the authors' public code: q = 1e-8 on every "
            "disturbance channel, so alpha = 3.7e-4, the (1 + 1/alpha) factor on Q1, R1 = 0.1 I, S_k = 0.001 I, "
-           "R0 = 0.01 I). We take it as the headline because it is the filter the paper was measured with; "
+           "R0 = 0.01 I). We take it as the headline because that code is the closest record of the filter the "
+           "paper's numbers came from (chosen before any result was seen); "
            "Eq. (15) as printed gives no q at all, and ours is our choice." if config.tuning == TUNING_AUTHORS
            else ".")
         + " The authors' committed code injects σ = 0.01 (σ² = 1e-4), not the paper's 0.001 and 0.01; we fly "
