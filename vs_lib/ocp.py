@@ -7,7 +7,7 @@ Problem (multiple shooting, RK4 with step ``tp``, horizon ``N``)::
 
 The residuals already carry the square roots of the weights (``r = W^1/2 (y - y_ref)``),
 so the Gauss-Newton Hessian ``J_r^T J_r`` is exact for the cost and needs no second
-derivatives of the model (see ../shared/notes/casadi-nmpc-speed.md: the exact
+derivatives of the model (measured with ``benchmarks/mpc_speed.py``: the exact
 Hessian of a model of this size is most of IPOPT's time).
 
 Solvers (``OcpOptions.solver``):

@@ -8,8 +8,8 @@ and the vehicle feels rotor drag, actuator saturation and a mismatch between
 commanded and produced collective thrust (the paper's "unknown thrust
 mapping", Sec. V-B).
 
-Conventions (DESIGN.md)
------------------------
+Conventions
+-----------
 * World frame W: z up, gravity ``g = (0, 0, -9.81)`` m/s^2.
 * Body frame B: FLU, x forward, y left, z along the thrust.
 * Attitude ``psi = (phi, beta, alpha)`` = roll, pitch, yaw (rad),

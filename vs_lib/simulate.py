@@ -393,7 +393,7 @@ def run(scenario, controller, seed: int = 0, progress=None) -> Result:
 
 
 def compute_metrics(log: Log, scenario, success: bool, failure, wall_time_s: float) -> dict:
-    """The mission's metrics (keys of DESIGN.md and more).
+    """The mission's metrics.
 
     RMSEs are over the ticks from ``scenario.metrics_start_s`` on where the
     pipe is fully visible, of ``theta - pi/2`` (rad) and ``r`` (normalized),
