@@ -18,6 +18,7 @@ paper's tables.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import json
@@ -382,31 +383,26 @@ def _json_value(v):
     return v
 
 
-def _atomic_open(path, newline=None):
-    """A temporary file beside ``path``; :func:`_commit` renames it over ``path`` once written."""
+@contextlib.contextmanager
+def _atomic_write(path, newline=None):
+    """An open temporary file beside ``path``, renamed over ``path`` once the block has written it."""
     tmp = f"{path}.tmp{os.getpid()}"
-    return tmp, open(tmp, "w", newline=newline)
-
-
-def _commit(tmp, path) -> None:
+    with open(tmp, "w", newline=newline) as fh:
+        yield fh
     os.replace(tmp, path)
 
 
 def save_text(path, text: str) -> None:
     """Write ``text`` to ``path`` (temporary file, then rename: never half-written)."""
-    tmp, fh = _atomic_open(path)
-    with fh:
+    with _atomic_write(path) as fh:
         fh.write(text)
-    _commit(tmp, path)
 
 
 def save_json(records, path, meta: dict | None = None) -> None:
     """Write ``{"meta": meta, "records": records}`` to ``path`` (NaN as null; temporary file, then rename)."""
     doc = {"meta": _json_value(meta or {}), "records": [{k: _json_value(v) for k, v in r.items()} for r in records]}
-    tmp, fh = _atomic_open(path)
-    with fh:
+    with _atomic_write(path) as fh:
         json.dump(doc, fh, indent=1, allow_nan=False)
-    _commit(tmp, path)
 
 
 def load_json(path) -> tuple[list[dict], dict]:
@@ -422,13 +418,11 @@ def load_json(path) -> tuple[list[dict], dict]:
 
 def save_csv(records, path) -> None:
     """Write the records to ``path`` as CSV with the header :data:`RECORD_FIELDS` (temporary file, then rename)."""
-    tmp, fh = _atomic_open(path, newline="")
-    with fh:
+    with _atomic_write(path, newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(RECORD_FIELDS), extrasaction="ignore")
         w.writeheader()
         for r in records:
             w.writerow({k: ("" if v is None else v) for k, v in r.items()})
-    _commit(tmp, path)
 
 
 def comparable(record: dict) -> dict:

@@ -158,6 +158,11 @@ class StudyConfig:
             raise ValueError(f"StudyConfig.tuning must be one of {TUNINGS}, got {self.tuning!r}")
 
     @property
+    def flies_floors(self) -> bool:
+        """True when the ESKF methods are also flown with ``sigma^2 = 0``."""
+        return self.noise_free_rows or self.extended
+
+    @property
     def n_seeds(self) -> int:
         """Seeds per method and case."""
         return self.seeds if self.seeds is not None else (1 if self.quick else 5)
@@ -175,7 +180,7 @@ class StudyConfig:
         extra = ("; extended: noise on chi too, and the other ESKF tunings" if self.extended else "")
         return (f"{self.n_seeds} seed(s) per method and case (seeds 0-{self.n_seeds - 1}); {track}; {weights}; "
                 f"{noise}; ESKF tuning '{self.tuning}'"
-                + ("; ESKF methods also noise-free" if (self.noise_free_rows or self.extended) else "") + extra
+                + ("; ESKF methods also noise-free" if self.flies_floors else "") + extra
                 + "; small-vehicle cases on their whole tracks with the degraded analog camera.")
 
 
@@ -222,7 +227,7 @@ def methods_for(case: str, config: StudyConfig) -> list[ex.Method]:
     out = [ex.Method(label(IBVS, base_noise), "ibvs", None, base_noise),
            ex.Method(label(IBVS_MPC, base_noise), "ibvs-mpc", _sim_weights(config.weights, IBVS_MPC, case),
                      base_noise)]
-    levels = ((0.0,) if (config.noise_free_rows or config.extended) else ()) + NOISE_LEVELS
+    levels = ((0.0,) if config.flies_floors else ()) + NOISE_LEVELS
     for name, ctrl in _ESKF_ROWS:
         w = _sim_weights(config.weights, name, case)
         out += [_eskf_row(name, ctrl, w, s2, tun) for s2 in levels]
