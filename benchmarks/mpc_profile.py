@@ -4,7 +4,7 @@ Builds the VMPC's OCP on the paper's simulation scenario, warm-starts it at a
 fixed state near the cruise and times ``--n`` solves, splitting each into the
 QP-data evaluation (model, RK4 sensitivities, Gauss-Newton Hessian), the hpipm
 call and everything else (Python, bounds, shift, cost). ``--compile`` uses the
-QP data compiled to C (vs_lib.compiled; the first run compiles and caches).
+QP data compiled to C (vs_lib.controllers.compile_cache; the first run compiles and caches).
 
     python benchmarks/mpc_profile.py [--n 400] [--compile]
 """
@@ -17,11 +17,12 @@ import time
 
 import numpy as np
 
-from vs_lib import scenarios
-from vs_lib import state as S
-from vs_lib.model import GRAVITY
-from vs_lib.ocp import OcpOptions
-from vs_lib.vmpc import VMPCParams, build_vmpc_ocp
+from vs_lib.sim import scenarios
+from vs_lib.model import state as S
+from vs_lib.model.unified import GRAVITY
+from vs_lib.controllers.ocp import OcpOptions
+from vs_lib.controllers.vmpc_problem import VMPCParams
+from vs_lib.controllers.vmpc import build_vmpc_ocp
 
 
 class _Timed:

@@ -5,7 +5,7 @@ OCP solve inside the controller, Python overhead included) and the closed-loop
 RMSEs of theta and r, then the ratio of the medians and the RMSE differences.
 Rows: RTI with the QP data on CasADi's virtual machine (the default), RTI with
 the QP data compiled to C (``OcpOptions(compile_qp=True)``, skipped with
-``--no-compile``; the first run compiles and caches, see vs_lib.compiled), and
+``--no-compile``; the first run compiles and caches, see vs_lib.controllers.compile_cache), and
 converged IPOPT.
 
     python benchmarks/mpc_speed.py [--t-max 20] [--qp hpipm] [--repeats 1] [--no-compile]
@@ -18,9 +18,11 @@ import statistics
 
 import numpy as np
 
-from vs_lib import scenarios, simulate
-from vs_lib.ocp import OcpOptions
-from vs_lib.vmpc import VMPCController, VMPCParams
+from vs_lib.sim import scenarios
+from vs_lib import sim
+from vs_lib.controllers.ocp import OcpOptions
+from vs_lib.controllers.vmpc import VMPCController
+from vs_lib.controllers.vmpc_problem import VMPCParams
 
 
 def run_once(solver: str, qp: str, t_max: float, seed: int, compile_qp: bool = False):
@@ -29,7 +31,7 @@ def run_once(solver: str, qp: str, t_max: float, seed: int, compile_qp: bool = F
     # an offset start (0.3 m beside the pipe, 0.2 rad off its heading) so that there is an
     # error to regulate, then cruise along the default track
     sc = scenarios.paper_sim(t_max=t_max, start_lateral=0.3, start_yaw_offset=0.2)
-    res = simulate.run(sc, ctrl, seed=seed)
+    res = sim.run(sc, ctrl, seed=seed)
     solve = res.log.diagnostics["solve_ms"]
     solve = solve[np.isfinite(solve)]
     return res.metrics, solve

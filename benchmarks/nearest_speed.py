@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from vs_lib.pipeline import Pipeline
+from vs_lib.world.pipeline import Pipeline
 
 
 def main() -> None:

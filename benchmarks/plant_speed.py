@@ -1,4 +1,4 @@
-"""Speed of the quadrotor plant (vs_lib.quadrotor): wall time of 20 s of simulated hover.
+"""Speed of the quadrotor plant (vs_lib.vehicle.params): wall time of 20 s of simulated hover.
 
 Run: ``python benchmarks/plant_speed.py [--seconds 20] [--repeats 7]``.
 
@@ -9,7 +9,7 @@ second):
 * ``trivial``: a hover controller evaluated every physics step (collective
   ``m g`` plus a PD on height, body rates from a P on roll and pitch), the
   plant's rate loop, mixer, motor lag and rigid body -- the plant's own cost.
-* ``autopilot``: the PX4-like :class:`~vs_lib.quadrotor.VelocityAutopilot`
+* ``autopilot``: the PX4-like :class:`~vs_lib.vehicle.autopilot.VelocityAutopilot`
   at its 250 Hz rate commanding zero velocity, reading the state through
   ``Quadrotor.state_floats()``, in a 2 m/s wind (drag path active).
 
@@ -24,7 +24,9 @@ import argparse
 import statistics
 import time
 
-from vs_lib.quadrotor import Quadrotor, QuadrotorParams, VelocityAutopilot
+from vs_lib.vehicle.plant import Quadrotor
+from vs_lib.vehicle.params import QuadrotorParams
+from vs_lib.vehicle.autopilot import VelocityAutopilot
 
 
 def hover_trivial(physics_hz: float, seconds: float) -> float:

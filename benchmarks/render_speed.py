@@ -1,4 +1,4 @@
-"""Speed of the synthetic camera (vs_lib.render) and of the detector (vs_lib.detector).
+"""Speed of the synthetic camera (vs_lib.sensing.renderer) and of the detector (vs_lib.sensing.detector).
 
 Renders frames at poses along the paper's default track (camera
 ``Camera.paper_sim()``, 848x480 px, level attitude along the pipe, at the
@@ -19,13 +19,13 @@ import time
 
 import numpy as np
 
-from vs_lib.camera import Camera
-from vs_lib.detector import DetectorParams, detect
-from vs_lib.features import FeatureRows
-from vs_lib.geometry import rotation_wb
-from vs_lib.pipeline import Pipeline
-from vs_lib.render import RenderParams, render
-from vs_lib.scenarios import height_for_width
+from vs_lib.model.camera import Camera
+from vs_lib.sensing.detector import DetectorParams, detect
+from vs_lib.model.features import FeatureRows
+from vs_lib.model.geometry import rotation_wb
+from vs_lib.world.pipeline import Pipeline
+from vs_lib.sensing.renderer import RenderParams, render
+from vs_lib.sim.scenarios import height_for_width
 
 #: Desired apparent width of the pipe that sets the flying height, px (Table II).
 RHO_D = 300.0

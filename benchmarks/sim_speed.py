@@ -1,6 +1,6 @@
 """Whole-mission simulation speed: the ground-truth controller on the paper's default track.
 
-Runs ``simulate.run(scenarios.paper_sim(), "truth")`` several times and prints the
+Runs ``sim.run(scenarios.paper_sim(), "truth")`` several times and prints the
 median wall time and real-time factor (simulated seconds per wall second), with
 and without the paper's wind. The plant alone is measured by ``plant_speed.py``.
 
@@ -13,7 +13,8 @@ import argparse
 import statistics
 import time
 
-from vs_lib import scenarios, simulate
+from vs_lib.sim import scenarios
+from vs_lib import sim
 
 
 def main() -> None:
@@ -26,7 +27,7 @@ def main() -> None:
         walls, sims = [], []
         for seed in range(ns.repeats):
             t0 = time.perf_counter()
-            res = simulate.run(sc, "truth", seed=seed)
+            res = sim.run(sc, "truth", seed=seed)
             walls.append(time.perf_counter() - t0)
             sims.append(res.metrics["sim_time_s"])
         med = statistics.median(walls)

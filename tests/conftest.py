@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from vs_lib.camera import Camera
-from vs_lib.pipeline import Pipeline
+from vs_lib.model.camera import Camera
+from vs_lib.world.pipeline import Pipeline
 
 
 @pytest.fixture(scope="module")

@@ -6,8 +6,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from vs_lib import compiled
-from vs_lib.ocp import LeastSquaresOcp, OcpOptions
+from vs_lib.controllers import compile_cache
+from vs_lib.controllers.ocp import LeastSquaresOcp, OcpOptions
 
 
 def _small_function():
@@ -38,10 +38,10 @@ def cache(tmp_path, monkeypatch):
 
 
 def test_without_a_compiler_the_virtual_machine_is_used_with_a_warning(cache, monkeypatch):
-    monkeypatch.setattr(compiled, "find_compiler", lambda: None)
+    monkeypatch.setattr(compile_cache, "find_compiler", lambda: None)
     fun = _small_function()
     with pytest.warns(RuntimeWarning, match="no C compiler"):
-        out, how = compiled.compiled(fun)
+        out, how = compile_cache.compiled(fun)
     assert out is fun and how.startswith("fallback: ")
     with pytest.warns(RuntimeWarning):
         ocp = _toy_ocp(compile_qp=True)
@@ -51,28 +51,28 @@ def test_without_a_compiler_the_virtual_machine_is_used_with_a_warning(cache, mo
 
 
 def test_a_failing_compile_falls_back(cache, monkeypatch):
-    monkeypatch.setattr(compiled, "find_compiler", lambda: "/bin/false")
+    monkeypatch.setattr(compile_cache, "find_compiler", lambda: "/bin/false")
     with pytest.warns(RuntimeWarning, match="CalledProcessError"):
-        out, how = compiled.compiled(_small_function())
+        out, how = compile_cache.compiled(_small_function())
     assert how.startswith("fallback")
 
 
-@pytest.mark.skipif(compiled.find_compiler() is None, reason="no C compiler on this machine")
+@pytest.mark.skipif(compile_cache.find_compiler() is None, reason="no C compiler on this machine")
 def test_compiled_function_matches_and_is_cached(cache):
     fun = _small_function()
-    ext, how = compiled.compiled(fun)
+    ext, how = compile_cache.compiled(fun)
     assert how == "compiled" and ext is not fun
     rng = np.random.default_rng(0)
     for _ in range(5):
         x = rng.normal(size=3)
         for a, b in zip(fun(x), ext(x)):
             np.testing.assert_allclose(np.array(a), np.array(b), rtol=1e-13, atol=1e-14)
-    _, how2 = compiled.compiled(fun)
+    _, how2 = compile_cache.compiled(fun)
     assert how2 == "cached"
     assert len(list(cache.glob("*.so"))) == 1
 
 
-@pytest.mark.skipif(compiled.find_compiler() is None, reason="no C compiler on this machine")
+@pytest.mark.skipif(compile_cache.find_compiler() is None, reason="no C compiler on this machine")
 def test_compiled_ocp_gives_the_same_solution(cache):
     vm, cc = _toy_ocp(False), _toy_ocp(True)
     assert vm.qp_data_backend == "casadi-vm" and cc.qp_data_backend == "compiled"

@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vs_lib import scenarios, simulate
-from vs_lib.commands import VelocityCommand
-from vs_lib.completion import OFF_PIPE, OffPipeClock, off_pipe_outcome
-from vs_lib.pipeline import Pipeline
+from vs_lib.sim import scenarios
+from vs_lib import sim
+from vs_lib.vehicle.commands import VelocityCommand
+from vs_lib.sim.completion import OFF_PIPE, OffPipeClock, off_pipe_outcome
+from vs_lib.world.pipeline import Pipeline
 
 DT = 0.01
 HALF = 0.75            # D/2 of the simulation pipe
@@ -69,7 +70,7 @@ class _Hold:
 def test_a_vehicle_beside_the_pipe_fails_off_the_pipe():
     """Started 1.0 m beside the axis (D/2 = 0.75 m) and holding there: the run stops after 1 s, 'off the pipe'."""
     sc = scenarios.paper_sim(pipeline=Pipeline.straight(10.0, 1.5), start_lateral=1.0, t_max=5.0)
-    res = simulate.run(sc, _Hold(), seed=0)
+    res = sim.run(sc, _Hold(), seed=0)
     m = res.metrics
     assert not m["success"] and m["failure_reason"] == OFF_PIPE
     assert m["sim_time_s"] == pytest.approx(1.0, abs=0.02)
@@ -78,13 +79,13 @@ def test_a_vehicle_beside_the_pipe_fails_off_the_pipe():
     out = off_pipe_outcome(res.log.lateral, 0.75, 0.01)
     assert out.failed and out.fail_index == res.log.t.size - 1
     # a longer allowance lets the same flight go on until another criterion stops it
-    m2 = simulate.run(sc.replace(max_off_pipe_s=10.0), _Hold(), seed=0).metrics
+    m2 = sim.run(sc.replace(max_off_pipe_s=10.0), _Hold(), seed=0).metrics
     assert m2["failure_reason"] != OFF_PIPE and m2["time_off_pipe_s"] > 1.5
 
 
 def test_a_vehicle_that_returns_to_the_pipe_completes():
     """The ground-truth controller starts 0.9 m beside the axis, steers back within a second and completes."""
     sc = scenarios.paper_sim(pipeline=Pipeline.straight(6.0, 1.5), start_lateral=0.9)
-    m = simulate.run(sc, "truth", seed=0).metrics
+    m = sim.run(sc, "truth", seed=0).metrics
     assert m["success"], m["failure_reason"]
     assert 0.0 < m["time_off_pipe_s"] < 1.0 and m["max_lateral_m"] == pytest.approx(0.9, abs=0.01)

@@ -12,16 +12,16 @@ import sys
 import numpy as np
 import pytest
 
-from vs_lib import exercises as ex
+from vs_lib.teaching import exercises as ex
 from vs_lib import model
-from vs_lib import state as S
-from vs_lib.eskf import C_BAR
+from vs_lib.model import state as S
+from vs_lib.estimation.eskf import C_BAR
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def _lf(eta1, eta2):
-    from vs_lib.features import line_feature
+    from vs_lib.model.features import line_feature
     return line_feature(eta1, eta2)
 
 
@@ -146,7 +146,7 @@ def test_student_notebooks_hold_placeholders_for_every_exercise():
         assert hits, f"no exercise cell for {key} in {e.notebook}"
         found[key] = hits
         code.extend(hits)
-    prog = "\n\n".join(code) + "\nfrom vs_lib import exercises as _ex\n" \
+    prog = "\n\n".join(code) + "\nfrom vs_lib.teaching import exercises as _ex\n" \
         "import json\nprint('RESULT', json.dumps({f.exercise: f.status for f in _ex.session_feedback()}))\n"
     for mode, expected in (("0", ex.NOT_ATTEMPTED), ("1", ex.PASSED)):
         env = dict(os.environ, **{ex.INSTRUCTOR_ENV: mode, "MPLBACKEND": "Agg"})

@@ -8,9 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from vs_lib import controllers, experiments as ex, scenarios
-from vs_lib.commands import VelocityCommand
-from vs_lib.pipeline import Pipeline
+from vs_lib import controllers
+from vs_lib import study
+from vs_lib.sim import scenarios
+from vs_lib.vehicle.commands import VelocityCommand
+from vs_lib.world.pipeline import Pipeline
 
 
 @pytest.fixture(scope="module")
@@ -20,70 +22,70 @@ def short():
 
 
 def _methods():
-    return [ex.Method("IBVS", "ibvs"), ex.Method("ESKF-VMPC(0.01)", "eskf-vmpc", "aggressive", 0.01)]
+    return [study.Method("IBVS", "ibvs"), study.Method("ESKF-VMPC(0.01)", "eskf-vmpc", "aggressive", 0.01)]
 
 
 def test_method_validation():
     with pytest.raises(ValueError, match="Method.controller must be one of"):
-        ex.Method("x", "pid")
+        study.Method("x", "pid")
     with pytest.raises(ValueError, match="applies to the MPC controllers only"):
-        ex.Method("x", "ibvs", "aggressive")
+        study.Method("x", "ibvs", "aggressive")
     with pytest.raises(ValueError, match="Method.weights must be None or one of"):
-        ex.Method("x", "eskf-vmpc", "bold")
+        study.Method("x", "eskf-vmpc", "bold")
     with pytest.raises(ValueError, match="sigma2 must be None or a variance >= 0"):
-        ex.Method("x", "eskf-vmpc", None, -0.1)
+        study.Method("x", "eskf-vmpc", None, -0.1)
     with pytest.raises(ValueError, match="seed must be an integer >= 0"):
-        ex.RunSpec("c", ex.Method("x", "ibvs"), -1, None)
+        study.RunSpec("c", study.Method("x", "ibvs"), -1, None)
 
 
 def test_with_noise_follows_the_placement(short):
-    sc = ex.with_noise(short, 0.01)                     # the paper's: the state measurement only
+    sc = study.with_noise(short, 0.01)                     # the paper's: the state measurement only
     state, camera = sc.sensor_params()
     assert camera.sigma2_chi == 0.0
     assert state.sigma_v == pytest.approx(0.1) and state.sigma_psi == pytest.approx(0.1)
     assert state.sigma_omega == 0.0 and state.sigma_p == 0.0
-    state, camera = ex.with_noise(short, 0.01, "state+chi").sensor_params()
+    state, camera = study.with_noise(short, 0.01, "state+chi").sensor_params()
     assert camera.sigma2_chi == 0.01 and state.sigma_psi == pytest.approx(0.1)
-    assert ex.with_noise(short, None) is short
-    assert ex.spec("c", _methods()[1], 0, short).scenario.added_noise.sigma2 == 0.01
-    assert ex.spec("c", _methods()[0], 0, short).scenario.added_noise.sigma2 == 0.0
-    robust = ex.Method("x", "eskf-vmpc", None, 0.001, noise="state+chi")
-    assert ex.spec("c", robust, 0, short).scenario.sensor_params()[1].sigma2_chi == 0.001
+    assert study.with_noise(short, None) is short
+    assert study.spec("c", _methods()[1], 0, short).scenario.added_noise.sigma2 == 0.01
+    assert study.spec("c", _methods()[0], 0, short).scenario.added_noise.sigma2 == 0.0
+    robust = study.Method("x", "eskf-vmpc", None, 0.001, noise="state+chi")
+    assert study.spec("c", robust, 0, short).scenario.sensor_params()[1].sigma2_chi == 0.001
     with pytest.raises(ValueError, match="placement must be one of"):
-        ex.with_noise(short, 0.01, "chi")
+        study.with_noise(short, 0.01, "chi")
     with pytest.raises(ValueError, match="Method.noise must be one of"):
-        ex.Method("x", "ibvs", noise="everywhere")
+        study.Method("x", "ibvs", noise="everywhere")
 
 
 def test_method_eskf_tuning_builds_the_preset(short):
-    from vs_lib.eskf import ESKFParams
+    from vs_lib.estimation.eskf import ESKFParams
 
-    pre = ex.Method("p", "eskf-pre-vmpc", "aggressive", 0.001, eskf_tuning="authors")
+    pre = study.Method("p", "eskf-pre-vmpc", "aggressive", 0.001, eskf_tuning="authors")
     assert pre.make_controller(short).estimator.params == ESKFParams.authors()
-    scaled = ex.Method("p", "eskf-pre-vmpc", None, eskf_tuning="step-scaled")
+    scaled = study.Method("p", "eskf-pre-vmpc", None, eskf_tuning="step-scaled")
     f = (1 / short.state_sensor.rate_hz) * short.camera_sensor.rate_hz
     assert scaled.make_controller(short).estimator.params.S_k[0] == pytest.approx(0.001 * f)
     # the frames-only filter steps once per frame: step-scaled is the as-printed tuning there
-    frames = ex.Method("v", "eskf-vmpc", None, eskf_tuning="step-scaled")
+    frames = study.Method("v", "eskf-vmpc", None, eskf_tuning="step-scaled")
     assert frames.make_controller(short).estimator.params == ESKFParams.as_printed()
-    assert ex.Method("v", "eskf-vmpc").make_controller().estimator.params == ESKFParams()
+    assert study.Method("v", "eskf-vmpc").make_controller().estimator.params == ESKFParams()
     # the presets that do not depend on the rates need no scenario
-    real = ex.Method("p", "eskf-pre-vmpc", "real", eskf_tuning="authors").make_controller()
+    real = study.Method("p", "eskf-pre-vmpc", "real", eskf_tuning="authors").make_controller()
     assert real.estimator.params == ESKFParams.authors()
     with pytest.raises(ValueError, match="needs the scenario"):
         scaled.make_controller()
     with pytest.raises(ValueError, match="eskf_tuning applies to the ESKF controllers only"):
-        ex.Method("x", "ibvs-mpc", eskf_tuning="authors")
+        study.Method("x", "ibvs-mpc", eskf_tuning="authors")
     with pytest.raises(ValueError, match="eskf_tuning must be None or one of"):
-        ex.Method("x", "eskf-vmpc", eskf_tuning="bold")
+        study.Method("x", "eskf-vmpc", eskf_tuning="bold")
 
 
 def test_a_seed_is_deterministic_and_seeds_differ(short):
     m = _methods()[1]
-    a = ex.run_one(ex.spec("wind", m, 4, short)).record
-    b = ex.run_one(ex.spec("wind", m, 4, short)).record
-    c = ex.run_one(ex.spec("wind", m, 5, short)).record
-    assert ex.comparable(a) == ex.comparable(b)
+    a = study.run_one(study.spec("wind", m, 4, short)).record
+    b = study.run_one(study.spec("wind", m, 4, short)).record
+    c = study.run_one(study.spec("wind", m, 5, short)).record
+    assert study.comparable(a) == study.comparable(b)
     assert a["rmse_r"] != c["rmse_r"]          # noise and gusts come from the seed
 
 
@@ -99,10 +101,10 @@ class _Raises:
 
 def test_failed_runs_are_reported_never_dropped(short):
     controllers.register("test-raises", _Raises)
-    specs = [ex.spec("wind", ex.Method("hover", "hover"), 0, short.replace(t_max=20.0)),
-             ex.spec("wind", ex.Method("raises", "test-raises"), 0, short),
-             ex.spec("wind", ex.Method("IBVS", "ibvs"), 0, short.replace(t_max=2.0))]
-    out = ex.run_sweep(specs, jobs=1, progress=False)
+    specs = [study.spec("wind", study.Method("hover", "hover"), 0, short.replace(t_max=20.0)),
+             study.spec("wind", study.Method("raises", "test-raises"), 0, short),
+             study.spec("wind", study.Method("IBVS", "ibvs"), 0, short.replace(t_max=2.0))]
+    out = study.run_sweep(specs, jobs=1, progress=False)
     recs = [o.record for o in out]
     assert len(recs) == 3
     assert [r["method"] for r in recs] == ["hover", "raises", "IBVS"]
@@ -111,16 +113,16 @@ def test_failed_runs_are_reported_never_dropped(short):
                                          "pipe lost"), recs[0]
     assert recs[1]["failure_reason"].startswith("error: RuntimeError: controller bug on purpose")
     assert recs[2]["failure_reason"] == "time out"
-    table = ex.markdown_table(recs)
+    table = study.markdown_table(recs)
     assert table.count("--") >= 6 and "0/1" in table
 
 
 def test_records_round_trip_through_json_and_csv(short, tmp_path):
-    out = ex.run_sweep([ex.spec("wind", m, 0, short) for m in _methods()], jobs=1, progress=False)
+    out = study.run_sweep([study.spec("wind", m, 0, short) for m in _methods()], jobs=1, progress=False)
     recs = [o.record for o in out]
-    assert set(recs[0]) == set(ex.RECORD_FIELDS)
-    ex.save_json(recs, tmp_path / "r.json", {"note": "x"})
-    back, meta = ex.load_json(tmp_path / "r.json")
+    assert set(recs[0]) == set(study.RECORD_FIELDS)
+    study.save_json(recs, tmp_path / "r.json", {"note": "x"})
+    back, meta = study.load_json(tmp_path / "r.json")
     assert meta == {"note": "x"}
     for r, b in zip(recs, back):
         for k, v in r.items():
@@ -128,26 +130,26 @@ def test_records_round_trip_through_json_and_csv(short, tmp_path):
                 assert math.isnan(b[k])
             else:
                 assert b[k] == v, k
-    ex.save_csv(recs, tmp_path / "r.csv")
+    study.save_csv(recs, tmp_path / "r.csv")
     with open(tmp_path / "r.csv") as fh:
         rows = list(csv.DictReader(fh))
-    assert len(rows) == 2 and list(rows[0]) == list(ex.RECORD_FIELDS)
+    assert len(rows) == 2 and list(rows[0]) == list(study.RECORD_FIELDS)
 
 
 def test_parallel_joblib_equals_serial(short):
-    specs = [ex.spec("wind", m, s, short) for m in _methods() for s in (0, 1)]
-    serial = [ex.comparable(o.record) for o in ex.run_sweep(specs, jobs=1, progress=False)]
-    par = [ex.comparable(o.record) for o in ex.run_sweep(specs, jobs=2, progress=False)]
+    specs = [study.spec("wind", m, s, short) for m in _methods() for s in (0, 1)]
+    serial = [study.comparable(o.record) for o in study.run_sweep(specs, jobs=1, progress=False)]
+    par = [study.comparable(o.record) for o in study.run_sweep(specs, jobs=2, progress=False)]
     assert serial == par
 
 
 def test_dask_local_cluster_gives_the_same_records_as_joblib(short):
     distributed = pytest.importorskip("distributed")
-    specs = [ex.spec("wind", m, s, short) for m in _methods() for s in (0, 1)]
-    jl = [ex.comparable(o.record) for o in ex.run_sweep(specs, jobs=2, progress=False)]
+    specs = [study.spec("wind", m, s, short) for m in _methods() for s in (0, 1)]
+    jl = [study.comparable(o.record) for o in study.run_sweep(specs, jobs=2, progress=False)]
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl, \
             distributed.Client(cl) as client:
-        dk = [ex.comparable(o.record) for o in ex.run_sweep(specs, client=client, progress=False)]
+        dk = [study.comparable(o.record) for o in study.run_sweep(specs, client=client, progress=False)]
     assert dk == jl
 
 
@@ -157,26 +159,26 @@ def test_aggregate_and_table_from_synthetic_records():
                 "failure_reason": None if ok else "crash"}
     recs = [rec("A", "m1", 0, True, 0.01, 0.02), rec("A", "m1", 1, True, 0.03, 0.04),
             rec("A", "m2", 0, False, 0.5, 0.5), rec("A", "m2", 1, True, 0.02, 0.01)]
-    agg = ex.aggregate(recs)
+    agg = study.aggregate(recs)
     s1, s2 = agg[("A", "m1")], agg[("A", "m2")]
     assert (s1.n, s1.n_success) == (2, 2) and s1.theta_mean == pytest.approx(0.02)
     assert s1.theta_std == pytest.approx(0.01) and s1.r_mean == pytest.approx(0.03)
     assert (s2.n, s2.n_success, s2.success_rate) == (2, 1, 0.5)
     assert s2.theta_mean == pytest.approx(0.02)            # the failed seed does not enter the mean
     assert s2.failures == ("crash",)
-    lines = ex.markdown_table(recs).splitlines()
+    lines = study.markdown_table(recs).splitlines()
     assert lines[2] == "| m1 | 2.00 ± 1.00 | 3.00 ± 1.00 | 2/2 |"
     assert lines[3] == "| m2 | 2.00 ± 0.00 | 1.00 ± 0.00 | 1/2 |"
 
 
 def test_progress_bar_counts_runs_and_failures(capsys, short):
-    ex.run_sweep([ex.spec("wind", ex.Method("IBVS", "ibvs"), 0, short.replace(t_max=1.0))], jobs=1)
+    study.run_sweep([study.spec("wind", study.Method("IBVS", "ibvs"), 0, short.replace(t_max=1.0))], jobs=1)
     err = capsys.readouterr().err
     assert "1/1 runs, 1 failed" in err
 
 
 def test_bad_sweep_arguments():
     with pytest.raises(ValueError, match="specs\\[0\\] must be a RunSpec"):
-        ex.run_sweep(["x"])
+        study.run_sweep(["x"])
     with pytest.raises(ValueError, match="jobs must be None or an integer >= 1"):
-        ex.run_sweep([], jobs=0)
+        study.run_sweep([], jobs=0)

@@ -7,11 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from vs_lib import features, model, scenarios, simulate
-from vs_lib.camera import Camera
-from vs_lib.ibvs import CHI_D, IBVSParams, ibvs_twist, weighted_pseudo_inverse
-from vs_lib.pipeline import Pipeline
-from vs_lib.terrain import TerrainLawParams, vertical_velocity_reference
+from vs_lib.model import features
+from vs_lib import model
+from vs_lib.sim import scenarios
+from vs_lib import sim
+from vs_lib.model.camera import Camera
+from vs_lib.controllers.ibvs import CHI_D, IBVSParams, ibvs_twist, weighted_pseudo_inverse
+from vs_lib.world.pipeline import Pipeline
+from vs_lib.controllers.terrain_law import TerrainLawParams, vertical_velocity_reference
 
 
 def _J(chi, psi, cam, rows=(0.0, -0.42), z=(2.3, 2.3)):
@@ -66,7 +69,7 @@ def test_terrain_law_signs():
 
 def test_ibvs_completes_a_straight_pipe():
     sc = scenarios.paper_sim(pipeline=Pipeline.straight(20.0, 1.5), start_lateral=0.3, start_yaw_offset=0.2)
-    m = simulate.run(sc, "ibvs", seed=0).metrics
+    m = sim.run(sc, "ibvs", seed=0).metrics
     assert m["success"], m["failure_reason"]
     assert m["max_abs_r"] < 0.2 and m["max_abs_theta_err"] < 0.3
 
@@ -91,7 +94,7 @@ def test_invalid_terrain_gains():
 
 
 def test_ibvs_flies_the_default_track():
-    m = simulate.run(scenarios.paper_sim(), "ibvs", seed=0).metrics
+    m = sim.run(scenarios.paper_sim(), "ibvs", seed=0).metrics
     assert m["success"], m["failure_reason"]
     assert m["inspected_length_m"] > 60.0
     assert m["max_abs_r"] < 0.1 and m["max_abs_theta_err"] < 0.25

@@ -7,12 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from vs_lib import scenarios, simulate
-from vs_lib.camera import Camera
-from vs_lib.features import FeatureRows
-from vs_lib.ibvs_mpc import IBVSMPCController, IBVSMPCParams
-from vs_lib.ocp import OcpOptions
-from vs_lib.pipeline import Pipeline
+from vs_lib.sim import scenarios
+from vs_lib import sim
+from vs_lib.model.camera import Camera
+from vs_lib.model.features import FeatureRows
+from vs_lib.controllers.ibvs_mpc import IBVSMPCController, IBVSMPCParams
+from vs_lib.controllers.ocp import OcpOptions
+from vs_lib.world.pipeline import Pipeline
 
 
 def _controller(solver="rti", **kw):
@@ -58,7 +59,7 @@ def test_rti_agrees_with_ipopt_at_a_converged_state():
 
 def test_ibvs_mpc_completes_a_straight_pipe():
     sc = scenarios.paper_sim(pipeline=Pipeline.straight(20.0, 1.5), start_lateral=0.3, start_yaw_offset=0.2)
-    m = simulate.run(sc, "ibvs-mpc", seed=0).metrics
+    m = sim.run(sc, "ibvs-mpc", seed=0).metrics
     assert m["success"], m["failure_reason"]
     assert m["ctrl_solver_failures"] == 0
     assert m["mpc_solve_ms_median"] < 20.0
@@ -84,7 +85,7 @@ def test_invalid_ocp_options(kw, match):
 
 
 def test_ibvs_mpc_flies_the_default_track():
-    m = simulate.run(scenarios.paper_sim(), "ibvs-mpc", seed=0).metrics
+    m = sim.run(scenarios.paper_sim(), "ibvs-mpc", seed=0).metrics
     assert m["success"], m["failure_reason"]
     assert m["inspected_length_m"] > 60.0
     assert m["max_abs_r"] < 0.1 and m["max_abs_theta_err"] < 0.25

@@ -8,9 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from vs_lib import scenarios, simulate
-from vs_lib.pipeline import Pipeline
-from vs_lib.render import RenderParams
+from vs_lib.sim import scenarios
+from vs_lib import sim
+from vs_lib.world.pipeline import Pipeline
+from vs_lib.sensing.renderer import RenderParams
 
 
 @pytest.fixture(scope="module")
@@ -19,9 +20,9 @@ def short():
 
 
 def test_image_mode_flies_like_silhouette_mode_on_clean_images(short):
-    sil = simulate.run(short, "eskf-pre-vmpc", seed=0).metrics
-    img = simulate.run(short.replace(vision_mode="image"), "eskf-pre-vmpc", seed=0).metrics
-    assert img["failure_reason"] in (None, simulate.TIMEOUT)
+    sil = sim.run(short, "eskf-pre-vmpc", seed=0).metrics
+    img = sim.run(short.replace(vision_mode="image"), "eskf-pre-vmpc", seed=0).metrics
+    assert img["failure_reason"] in (None, sim.TIMEOUT)
     assert img["frames"] == sil["frames"] and img["frames_lost"] == 0
     # the detector reads the clean image to a fraction of a pixel: the flights are nearly the same
     assert img["rmse_r"] == pytest.approx(sil["rmse_r"], rel=0.1, abs=2e-3)
@@ -30,7 +31,7 @@ def test_image_mode_flies_like_silhouette_mode_on_clean_images(short):
 
 def test_unreliable_detections_deliver_nothing(short):
     garbage = dataclasses.replace(RenderParams.clean(), noise_std=0.6)
-    res = simulate.run(short.replace(vision_mode="image", render=garbage, t_max=2.0), "hover", seed=1)
+    res = sim.run(short.replace(vision_mode="image", render=garbage, t_max=2.0), "hover", seed=1)
     ev = res.log.frames_event
     assert ev.size > 10
     assert np.mean(ev != 0) > 0.8              # "not visible": the detector refused the images
@@ -39,8 +40,8 @@ def test_unreliable_detections_deliver_nothing(short):
 
 def test_image_mode_is_deterministic(short):
     sc = short.replace(vision_mode="image", render=RenderParams.analog(), t_max=2.0)
-    a = simulate.run(sc, "eskf-vmpc", seed=3)
-    b = simulate.run(sc, "eskf-vmpc", seed=3)
+    a = sim.run(sc, "eskf-vmpc", seed=3)
+    b = sim.run(sc, "eskf-vmpc", seed=3)
     np.testing.assert_array_equal(a.log.img_chi, b.log.img_chi)
     np.testing.assert_array_equal(a.log.p, b.log.p)
 
@@ -48,7 +49,7 @@ def test_image_mode_is_deterministic(short):
 def test_bad_vision_settings(short):
     with pytest.raises(ValueError, match="vision_mode must be one of"):
         short.replace(vision_mode="camera")
-    with pytest.raises(ValueError, match="render must be None or a vs_lib.render.RenderParams"):
+    with pytest.raises(ValueError, match="render must be None or a vs_lib.sensing.renderer.RenderParams"):
         short.replace(render={"noise_std": 0.1})
 
 
@@ -64,7 +65,7 @@ def test_pose_above():
 
 
 def test_vision_panel_sliders_redraw_and_flag():
-    from vs_lib.widgets_vision import vision_panel
+    from vs_lib.widgets.vision import vision_panel
     panel = vision_panel()
     assert panel.detection.reliable and "image/png" in panel.output.outputs[0]["data"]
     png = panel.output.outputs[0]["data"]["image/png"]

@@ -8,9 +8,12 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from vs_lib import features, geometry, model, symbolic
-from vs_lib import state as S
-from vs_lib.camera import Camera
+from vs_lib.model import features
+from vs_lib.model import geometry
+from vs_lib import model
+from vs_lib.derivation import symbolic
+from vs_lib.model import state as S
+from vs_lib.model.camera import Camera
 
 H = 1e-6
 

@@ -1,4 +1,4 @@
-"""Behaviour of the pipeline track (vs_lib.pipeline) and its world plots (vs_lib.plots_world)."""
+"""Behaviour of the pipeline track (vs_lib.world.pipeline) and its world plots (vs_lib.plots.world)."""
 
 import math
 
@@ -10,8 +10,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from vs_lib import plots_world  # noqa: E402
-from vs_lib.pipeline import BELOW_GROUND, BELOW_PIPE_TOP, Pipeline, Segment  # noqa: E402
+from vs_lib.plots import world
+from vs_lib.world.pipeline import BELOW_GROUND, BELOW_PIPE_TOP, Pipeline, Segment
 
 MIXED = [Segment(length=5.0), Segment(length=4.0, turn_deg=40.0, slope_deg=5.0),
          Segment(length=6.0, slope_deg=-10.0), Segment(length=3.0, turn_deg=-70.0),
@@ -355,19 +355,19 @@ def test_pipeline_validation_names_field(kwargs, field):
 # ------------------------------------------------------------------- plots
 def test_world_plots_return_axes(paper):
     path = paper.points[::10] + np.array([0.0, 0.2, 2.3])
-    for fn in (plots_world.plot_track_top, plots_world.plot_profile):
+    for fn in (world.plot_track_top, world.plot_profile):
         ax = fn(paper, path=path)
         assert isinstance(ax, matplotlib.axes.Axes) and len(ax.lines) > 0
         plt.close(ax.figure)
-    ax = plots_world.plot_track_3d(Pipeline.cf_bend(), path=path[:5] * 0.05)
+    ax = world.plot_track_3d(Pipeline.cf_bend(), path=path[:5] * 0.05)
     assert ax.name == "3d"
     plt.close(ax.figure)
     fig, axs = plt.subplots(1, 2)
-    assert plots_world.plot_track_top(Pipeline.cf_straight(), ax=axs[0]) is axs[0]
-    assert plots_world.plot_profile(paper, ax=axs[1]) is axs[1]
+    assert world.plot_track_top(Pipeline.cf_straight(), ax=axs[0]) is axs[0]
+    assert world.plot_profile(paper, ax=axs[1]) is axs[1]
     plt.close(fig)
-    s = plots_world.path_arc_length(paper, paper.points[::50] + [0, 0, 2.0])   # straight above the axis
+    s = world.path_arc_length(paper, paper.points[::50] + [0, 0, 2.0])   # straight above the axis
     assert np.allclose(s, paper.s[::50], atol=1e-9)
     with pytest.raises(ValueError, match="path"):
-        plots_world.plot_profile(paper, path=np.zeros((4, 2)))
+        world.plot_profile(paper, path=np.zeros((4, 2)))
     assert plt.get_fignums() == []                       # nothing left open, not even on an error

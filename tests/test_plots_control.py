@@ -12,9 +12,11 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from vs_lib import plots_control as pc  # noqa: E402
-from vs_lib import scenarios, simulate, widgets_control  # noqa: E402
-from vs_lib.pipeline import Pipeline  # noqa: E402
+from vs_lib.plots import control as pc
+from vs_lib.sim import scenarios
+from vs_lib import sim
+from vs_lib.widgets import control
+from vs_lib.world.pipeline import Pipeline
 
 T_MAX = 3.0
 PIPE = Pipeline.straight(12.0, 1.5)
@@ -24,7 +26,7 @@ PIPE = Pipeline.straight(12.0, 1.5)
 def runs():
     """3 s on a 12 m straight pipe from 0.3 m to the side, flown by both baselines and by ``truth``."""
     sc = scenarios.paper_sim(pipeline=PIPE, t_max=T_MAX, start_lateral=0.3)
-    return {name: simulate.run(sc, name, seed=0) for name in ("ibvs", "ibvs-mpc", "truth")}
+    return {name: sim.run(sc, name, seed=0) for name in ("ibvs", "ibvs-mpc", "truth")}
 
 
 def _line(ax, label):
@@ -59,7 +61,7 @@ def test_plot_commands_into_given_axes_and_without_a_velocity_command(runs):
     assert list(out) == list(given)
     with pytest.raises(ValueError, match="3 Axes"):
         pc.plot_commands(runs["ibvs"].log, ax=given[:2])
-    hover = simulate.run(scenarios.paper_sim(pipeline=PIPE, t_max=0.5), "hover", seed=0).log
+    hover = sim.run(scenarios.paper_sim(pipeline=PIPE, t_max=0.5), "hover", seed=0).log
     axs = pc.plot_commands(hover)
     assert any("no velocity command" in t.get_text() for t in axs[0].texts)
     assert not any(ln.get_label().endswith("command") for ln in axs[0].get_lines())
@@ -117,7 +119,7 @@ def test_plot_path_over_pipe_draws_the_path_in_3d(runs):
 # ------------------------------------------------------------------ baseline panel
 @pytest.fixture(scope="module")
 def panel():
-    return widgets_control.baseline_panel(t_max=T_MAX, pipeline=PIPE)
+    return control.baseline_panel(t_max=T_MAX, pipeline=PIPE)
 
 
 def test_panel_runs_on_creation(panel):
@@ -177,4 +179,4 @@ def test_panel_shows_a_negative_gain_instead_of_raising(panel):
 
 def test_panel_rejects_a_bad_time():
     with pytest.raises(ValueError, match="t_max"):
-        widgets_control.BaselinePanel(t_max=0.0, run=False)
+        control.BaselinePanel(t_max=0.0, run=False)

@@ -13,9 +13,11 @@ import pytest  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from vs_lib import plots_estimation as pe  # noqa: E402
-from vs_lib import scenarios, simulate, widgets_estimation  # noqa: E402
-from vs_lib.estimation import EstimatingTruthController  # noqa: E402
+from vs_lib.plots import estimation as pe
+from vs_lib.sim import scenarios
+from vs_lib import sim
+from vs_lib.widgets import estimation
+from vs_lib.controllers.ground_truth import EstimatingTruthController
 
 T_MAX = 4.0
 
@@ -24,7 +26,7 @@ T_MAX = 4.0
 def runs():
     """4 s of the paper's set-up with sigma^2 = 0.01, flown with the ESKF-PRE and with holding."""
     sc = scenarios.paper_sim(sigma2=0.01, t_max=T_MAX)
-    return {mode: simulate.run(sc, EstimatingTruthController(mode), seed=0) for mode in ("eskf-pre", "hold")}
+    return {mode: sim.run(sc, EstimatingTruthController(mode), seed=0) for mode in ("eskf-pre", "hold")}
 
 
 def _bands(ax):
@@ -95,15 +97,15 @@ def test_covariance_band_and_bad_input():
     with pytest.raises(ValueError, match="one length"):
         pe.plot_covariance_band(t, np.zeros(10), np.ones(11))
     with pytest.raises(ValueError, match="channel must be one of"):
-        pe.plot_estimate(simulate.Log.allocate(3), channel="rho")
+        pe.plot_estimate(sim.Log.allocate(3), channel="rho")
     with pytest.raises(ValueError, match="EstimatingTruthController"):
-        pe.plot_estimate(simulate.Log.allocate(3))
+        pe.plot_estimate(sim.Log.allocate(3))
 
 
 # ------------------------------------------------------------------ panel
 @pytest.fixture(scope="module")
 def panel():
-    return widgets_estimation.eskf_panel(t_max=3.0)
+    return estimation.eskf_panel(t_max=3.0)
 
 
 def _png(panel):

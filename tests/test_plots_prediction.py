@@ -14,14 +14,15 @@ import pytest  # noqa: E402
 from matplotlib.colors import to_hex  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from vs_lib import plots_prediction as pp  # noqa: E402
-from vs_lib import scenarios, simulate  # noqa: E402
-from vs_lib.camera import Camera  # noqa: E402
-from vs_lib.estimation import EstimatingTruthController  # noqa: E402
-from vs_lib.features import FeatureRows  # noqa: E402
-from vs_lib.pipeline import Pipeline  # noqa: E402
-from vs_lib.sensors import EVENT_LOST, EVENT_OK, EVENT_OUTLIER, CameraSensorParams  # noqa: E402
-from vs_lib.simulate import Log  # noqa: E402
+from vs_lib.plots import prediction as pp
+from vs_lib.sim import scenarios
+from vs_lib import sim
+from vs_lib.model.camera import Camera
+from vs_lib.controllers.ground_truth import EstimatingTruthController
+from vs_lib.model.features import FeatureRows
+from vs_lib.world.pipeline import Pipeline
+from vs_lib.sensing.sensors import EVENT_LOST, EVENT_OK, EVENT_OUTLIER, CameraSensorParams
+from vs_lib.sim.log import Log
 
 CAM = Camera.paper_sim()
 ROWS = FeatureRows.for_camera(CAM)
@@ -193,7 +194,7 @@ def test_error_plot_on_one_axes():
 
 def test_error_plot_needs_an_estimate():
     sc = scenarios.paper_sim(pipeline=Pipeline.straight(12.0, 1.5), t_max=0.5)
-    res = simulate.run(sc, "truth", seed=0)
+    res = sim.run(sc, "truth", seed=0)
     with pytest.raises(ValueError, match="EstimatingTruthController"):
         pp.plot_prediction_error(res.log)
 
@@ -201,7 +202,7 @@ def test_error_plot_needs_an_estimate():
 def test_error_plot_of_a_flight_with_faults():
     sc = scenarios.paper_sim(pipeline=Pipeline.straight(12.0, 1.5), t_max=3.0,
                              camera_sensor=CameraSensorParams(p_dropout=0.2, p_outlier=0.2, outlier_shift_px=300.0))
-    res = simulate.run(sc, EstimatingTruthController("eskf-pre"), seed=2)
+    res = sim.run(sc, EstimatingTruthController("eskf-pre"), seed=2)
     assert res.metrics["frames_lost"] > 0 and res.metrics["frames_outlier"] > 0
     axs = pp.plot_prediction_error(res.log)
     labels = {ln.get_label() for ln in axs[1].lines}

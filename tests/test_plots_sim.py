@@ -12,10 +12,13 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
-from vs_lib import plots, scenarios, simulate, widgets  # noqa: E402
-from vs_lib.geometry import rotation_wb  # noqa: E402
-from vs_lib.pipeline import Pipeline, Segment  # noqa: E402
-from vs_lib.sensors import EVENT_LOST, EVENT_OUTLIER, CameraSensorParams  # noqa: E402
+from vs_lib import plots
+from vs_lib.sim import scenarios
+from vs_lib import sim
+from vs_lib import widgets
+from vs_lib.model.geometry import rotation_wb
+from vs_lib.world.pipeline import Pipeline, Segment
+from vs_lib.sensing.sensors import EVENT_LOST, EVENT_OUTLIER, CameraSensorParams
 
 T_MAX = 4.0
 
@@ -32,7 +35,7 @@ def noisy_run(short):
     sc = short.replace(camera_sensor=CameraSensorParams(latency_s=0.03, sigma2_chi=0.001, p_dropout=0.2,
                                                         p_outlier=0.2),
                        wind=scenarios.wind_models.GaussianGust.paper().params)
-    res = simulate.run(sc, "truth", seed=3)
+    res = sim.run(sc, "truth", seed=3)
     assert res.metrics["frames_lost"] > 0 and res.metrics["frames_outlier"] > 0
     return res
 

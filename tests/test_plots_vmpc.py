@@ -12,12 +12,15 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from vs_lib import plots_vmpc as pv  # noqa: E402
-from vs_lib import scenarios, simulate, widgets_vmpc  # noqa: E402
-from vs_lib import state as S  # noqa: E402
-from vs_lib.ocp import OcpOptions  # noqa: E402
-from vs_lib.pipeline import Pipeline, Segment  # noqa: E402
-from vs_lib.vmpc import VMPCController, VMPCParams, build_vmpc_ocp  # noqa: E402
+from vs_lib.plots import vmpc as pv
+from vs_lib.sim import scenarios
+from vs_lib import sim
+from vs_lib.widgets import vmpc
+from vs_lib.model import state as S
+from vs_lib.controllers.ocp import OcpOptions
+from vs_lib.world.pipeline import Pipeline, Segment
+from vs_lib.controllers.vmpc import VMPCController, build_vmpc_ocp
+from vs_lib.controllers.vmpc_problem import VMPCParams
 
 T_MAX = 3.0
 T_SOLVES = (0.5, 1.2)
@@ -28,13 +31,13 @@ def recorded():
     """3 s of ESKF-PRE-VMPC on a straight pipe from 0.3 m to the side, horizons kept at 0.5 s and 1.2 s."""
     sc = scenarios.paper_sim(pipeline=Pipeline.straight(15.0, 1.5), start_lateral=0.3, t_max=T_MAX)
     rec = pv.HorizonRecorder(VMPCController(prediction=True), times=T_SOLVES)
-    return sc, rec, simulate.run(sc, rec, seed=0)
+    return sc, rec, sim.run(sc, rec, seed=0)
 
 
 def test_recorder_flies_like_the_controller_and_keeps_the_horizons(recorded):
     sc, rec, res = recorded
     assert res.controller == "eskf-pre-vmpc"
-    plain = simulate.run(sc, VMPCController(prediction=True), seed=0)
+    plain = sim.run(sc, VMPCController(prediction=True), seed=0)
     np.testing.assert_array_equal(plain.log.p, res.log.p)            # recording changes nothing
     assert [round(h.t, 2) for h in rec.horizons] == list(T_SOLVES)
     h = rec.horizons[0]
@@ -110,14 +113,14 @@ def test_plot_solve_times_over_t(recorded):
     ms = res.log.diagnostics["solve_ms"]
     assert len(dots.get_xdata()) == np.isfinite(ms).sum() > 250       # a solve on (nearly) every tick
     assert "median" in ax.get_title()
-    empty = pv.plot_solve_times_over_t(simulate.Log.allocate(3))
+    empty = pv.plot_solve_times_over_t(sim.Log.allocate(3))
     assert "no MPC solves" in empty.texts[0].get_text()
 
 
 def test_plot_height_profile_on_a_slope():
     pipe = Pipeline.from_segments([Segment(length=3.0), Segment(length=4.0, slope_deg=8.0)], D=1.5)
     sc = scenarios.paper_sim(pipeline=pipe, t_max=4.0)
-    res = simulate.run(sc, VMPCController(prediction=True), seed=0)
+    res = sim.run(sc, VMPCController(prediction=True), seed=0)
     axs = pv.plot_height_profile(res.log, pipe, rho_d=sc.rho_d, height_d=sc.start_height, label="run")
     a_h, a_rho = axs
     assert a_rho.get_shared_x_axes().joined(a_h, a_rho) or a_rho.bbox.bounds == a_h.bbox.bounds  # a twin
@@ -138,7 +141,7 @@ def test_plot_height_profile_on_a_slope():
 # ---------------------------------------------------------------- the panel
 @pytest.fixture(scope="module")
 def panel():
-    return widgets_vmpc.vmpc_panel(t_max=2.0)
+    return vmpc.vmpc_panel(t_max=2.0)
 
 
 def _png(panel):
@@ -182,4 +185,4 @@ def test_panel_shows_invalid_values(panel, key, value, match):
 
 def test_panel_rejects_bad_t_max():
     with pytest.raises(ValueError, match="t_max"):
-        widgets_vmpc.VmpcPanel(t_max=0.0, run=False)
+        vmpc.VmpcPanel(t_max=0.0, run=False)

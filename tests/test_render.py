@@ -1,16 +1,16 @@
-"""Behaviour of the synthetic camera image (vs_lib.render)."""
+"""Behaviour of the synthetic camera image (vs_lib.sensing.renderer)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from vs_lib.camera import Camera
-from vs_lib.features import FeatureRows
-from vs_lib.pipeline import Pipeline
-from vs_lib.render import LOST_BLACK, RenderParams, render
-from vs_lib.scenarios import height_for_width
-from vs_lib.vision import FULL, observe_pipeline
+from vs_lib.model.camera import Camera
+from vs_lib.model.features import FeatureRows
+from vs_lib.world.pipeline import Pipeline
+from vs_lib.sensing.renderer import LOST_BLACK, RenderParams, render
+from vs_lib.sim.scenarios import height_for_width
+from vs_lib.sensing.silhouette import FULL, observe_pipeline
 
 RHO_D = 300.0        # desired apparent width that sets the flying height, px
 EDGE_TOL_PX = 1.5    # rendered silhouette vs the exact one on the feature rows, px

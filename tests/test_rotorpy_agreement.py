@@ -10,8 +10,8 @@ step and allocates through the inverse of its allocation matrix.
 Mapping (``QuadrotorParams.iris()`` -> RotorPy ``quad_params``):
 
 * mass, ``Ixx, Iyy, Izz`` as is, products of inertia 0;
-* rotor positions and yaw signs from :data:`vs_lib.quadrotor.ROTOR_LAYOUT` /
-  :data:`~vs_lib.quadrotor.ROTOR_YAW_SIGN` (the layout of RotorPy's own
+* rotor positions and yaw signs from :data:`vs_lib.vehicle.params.ROTOR_LAYOUT` /
+  :data:`~vs_lib.vehicle.params.ROTOR_YAW_SIGN` (the layout of RotorPy's own
   ``px4_sihsim_quadx_params``);
 * ``k_eta`` = 5.84e-6 N/(rad/s)^2 (the Iris motorConstant),
   ``rotor_speed_max = sqrt(rotor_thrust_max / k_eta)`` (= 1100 rad/s),
@@ -65,8 +65,9 @@ import numpy as np
 from rotorpy.vehicles import multirotor
 from scipy.spatial.transform import Rotation
 
-from vs_lib.geometry import euler_from_rotation
-from vs_lib.quadrotor import ROTOR_YAW_SIGN, Quadrotor, QuadrotorParams
+from vs_lib.model.geometry import euler_from_rotation
+from vs_lib.vehicle.params import ROTOR_YAW_SIGN, QuadrotorParams
+from vs_lib.vehicle.plant import Quadrotor
 
 HZ = 500.0
 DT = 1.0 / HZ

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from vs_lib import geometry, vision
-from vs_lib.camera import Camera
-from vs_lib.features import FeatureRows
-from vs_lib.sensors import (EVENT_LOST, EVENT_OK, EVENT_OUTLIER, NOISE_ON_STATE, NOISE_ON_STATE_AND_CHI,
-                            CameraSensor, CameraSensorParams, MeasurementNoise, StateSensor, StateSensorParams)
+from vs_lib.model import geometry
+from vs_lib.sensing import silhouette
+from vs_lib.model.camera import Camera
+from vs_lib.model.features import FeatureRows
+from vs_lib.sensing.sensors import (EVENT_LOST, EVENT_OK, EVENT_OUTLIER, NOISE_ON_STATE, NOISE_ON_STATE_AND_CHI, CameraSensor, CameraSensorParams, MeasurementNoise, StateSensor, StateSensorParams)
 
 
 def _arc_pieces(radius_of_curvature, length, n, z=0.0):
@@ -73,7 +73,7 @@ def test_silhouette_against_ray_casting(curvature_radius):
         psi = np.array([rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), rng.uniform(-0.6, 0.6)])
         R = geometry.rotation_wb(psi)
         ys = np.array([0.0, -0.3, 0.25])
-        xs, _ = vision.silhouette_on_rows(cam, p, R, a, b, radius, ys)
+        xs, _ = silhouette.silhouette_on_rows(cam, p, R, a, b, radius, ys)
         for j, y in enumerate(ys):
             ref = _ray_cast_edges(cam, p, R, a_fine, b_fine, radius, y)
             inside = ref is not None and ref[0] > -cam.cu / cam.fu + 1e-3 and ref[1] < (cam.width - cam.cu) / cam.fu - 1e-3
@@ -94,8 +94,8 @@ def test_width_seen_from_above_matches_the_analytic_cylinder():
     a, b = _arc_pieces(math.inf, 40.0, 40)
     for height in (1.8, 2.4, 3.5):
         p = np.array([-cam.t_BC[0], 0.0, height - cam.t_BC[2]])   # camera centre right above the axis
-        view = vision.observe_pipeline(cam, p, np.eye(3), a, b, 1.5, rows)
-        assert view.status == vision.FULL
+        view = silhouette.observe_pipeline(cam, p, np.eye(3), a, b, 1.5, rows)
+        assert view.status == silhouette.FULL
         d = height
         assert view.rho == pytest.approx(2 * cam.fu * math.tan(math.asin(0.75 / d)), rel=1e-9)
         np.testing.assert_allclose(view.chi, [math.pi / 2, 0.0], atol=1e-12)
@@ -105,11 +105,11 @@ def test_pipe_out_of_view_and_partial_views():
     cam = Camera.paper_sim()
     rows = FeatureRows.for_camera(cam)
     a, b = _arc_pieces(math.inf, 40.0, 40)
-    far = vision.observe_pipeline(cam, np.array([0.0, 8.0, 2.4]), np.eye(3), a, b, 1.5, rows)
-    assert far.status == vision.NONE and np.all(np.isnan(far.chi))
+    far = silhouette.observe_pipeline(cam, np.array([0.0, 8.0, 2.4]), np.eye(3), a, b, 1.5, rows)
+    assert far.status == silhouette.NONE and np.all(np.isnan(far.chi))
     # half-way out: one edge beyond the image border
-    edge = vision.observe_pipeline(cam, np.array([0.0, 2.6, 2.4]), np.eye(3), a, b, 1.5, rows)
-    assert edge.status == vision.PARTIAL
+    edge = silhouette.observe_pipeline(cam, np.array([0.0, 2.6, 2.4]), np.eye(3), a, b, 1.5, rows)
+    assert edge.status == silhouette.PARTIAL
 
 
 # ------------------------------------------------------------------ sensors
@@ -117,7 +117,7 @@ def _full_view():
     cam = Camera.paper_sim()
     rows = FeatureRows.for_camera(cam)
     a, b = _arc_pieces(math.inf, 40.0, 40)
-    return cam, vision.observe_pipeline(cam, np.array([-0.108, 0.2, 2.4]), np.eye(3), a, b, 1.5, rows)
+    return cam, silhouette.observe_pipeline(cam, np.array([-0.108, 0.2, 2.4]), np.eye(3), a, b, 1.5, rows)
 
 
 def test_dropout_and_burst_statistics():
@@ -253,7 +253,7 @@ class _Recorder:
     name = "recorder"
 
     def reset(self, scenario):
-        from vs_lib.controllers import GroundTruthController
+        from vs_lib.controllers.ground_truth import GroundTruthController
         self._truth = GroundTruthController()
         self._truth.reset(scenario)
         self.meas = []
@@ -264,14 +264,15 @@ class _Recorder:
 
 
 def test_the_runner_hands_the_controller_the_noisy_state():
-    """Through simulate.run: the measurement a controller gets minus the logged truth has variance sigma^2."""
-    from vs_lib import scenarios, simulate
-    from vs_lib.pipeline import Pipeline
+    """Through sim.run: the measurement a controller gets minus the logged truth has variance sigma^2."""
+    from vs_lib.sim import scenarios
+    from vs_lib import sim
+    from vs_lib.world.pipeline import Pipeline
 
     sc = scenarios.paper_sim(sigma2=0.01, pipeline=Pipeline.straight(10.0, 1.5), t_max=8.0)
     assert sc.added_noise == MeasurementNoise(0.01, NOISE_ON_STATE)
     rec = _Recorder()
-    log = simulate.run(sc, rec, seed=2).log
+    log = sim.run(sc, rec, seed=2).log
     k = len(rec.meas)
     v_err = np.array([m.v for m in rec.meas]) - log.v[:k]
     psi_err = np.array([m.psi for m in rec.meas]) - log.psi[:k]

@@ -8,10 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from vs_lib import scenarios, simulate
-from vs_lib.commands import CtbrCommand
-from vs_lib.pipeline import Pipeline, Segment
-from vs_lib.sensors import CameraSensorParams, EVENT_LOST, StateSensorParams
+from vs_lib.sim import scenarios
+from vs_lib import sim
+from vs_lib.vehicle.commands import CtbrCommand
+from vs_lib.world.pipeline import Pipeline, Segment
+from vs_lib.sensing.sensors import CameraSensorParams, EVENT_LOST, StateSensorParams
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +23,7 @@ def short_sim():
 
 
 def test_ground_truth_controller_completes_the_default_track():
-    res = simulate.run(scenarios.paper_sim(), "truth", seed=0)
+    res = sim.run(scenarios.paper_sim(), "truth", seed=0)
     m = res.metrics
     assert m["success"], m["failure_reason"]
     assert m["inspected_length_m"] > 60.0
@@ -37,9 +38,9 @@ def test_ground_truth_controller_completes_the_default_track():
 def test_same_seed_gives_a_bit_identical_log(short_sim):
     noisy = short_sim.replace(camera_sensor=CameraSensorParams(sigma2_chi=0.01, p_dropout=0.2, p_outlier=0.1),
                               wind=scenarios.wind_models.GaussianGust.paper().params)
-    a = simulate.run(noisy, "truth", seed=11).log
-    b = simulate.run(noisy, "truth", seed=11).log
-    c = simulate.run(noisy, "truth", seed=12).log
+    a = sim.run(noisy, "truth", seed=11).log
+    b = sim.run(noisy, "truth", seed=11).log
+    c = sim.run(noisy, "truth", seed=12).log
     for f in dataclasses.fields(a):
         if f.name == "diagnostics":
             continue
@@ -50,7 +51,7 @@ def test_same_seed_gives_a_bit_identical_log(short_sim):
 
 def test_rates_of_the_schedule(short_sim):
     sc = short_sim.replace(camera_sensor=CameraSensorParams(rate_hz=10.0))
-    log = simulate.run(sc, "truth", seed=0).log
+    log = sim.run(sc, "truth", seed=0).log
     np.testing.assert_allclose(np.diff(log.t), 0.01, atol=1e-9)              # 100 Hz ticks
     np.testing.assert_allclose(np.diff(log.frames_t), 0.1, atol=2e-3)          # 10 Hz frames on the 2 ms grid
     arrivals = np.flatnonzero(log.img_arrived)
@@ -70,7 +71,7 @@ class _Drop:
 
 
 def test_a_crash_is_a_reported_failure(short_sim):
-    m = simulate.run(short_sim, _Drop(), seed=0).metrics
+    m = sim.run(short_sim, _Drop(), seed=0).metrics
     assert not m["success"]
     assert m["failure_reason"].startswith("crash")
     assert m["sim_time_s"] < 2.0
@@ -82,7 +83,7 @@ class _Sideways:
     name = "sideways"
 
     def reset(self, scenario):
-        from vs_lib.controllers import GroundTruthController
+        from vs_lib.controllers.ground_truth import GroundTruthController
         self._truth = GroundTruthController()
         self._truth.reset(scenario)
 
@@ -92,22 +93,22 @@ class _Sideways:
 
 
 def test_losing_the_pipe_is_a_reported_failure(short_sim):
-    m = simulate.run(short_sim.replace(lost_timeout_s=0.5), _Sideways(), seed=0).metrics
+    m = sim.run(short_sim.replace(lost_timeout_s=0.5), _Sideways(), seed=0).metrics
     assert not m["success"]
-    assert m["failure_reason"] in (simulate.LOST, simulate.LEFT_PIPE)
+    assert m["failure_reason"] in (sim.LOST, sim.LEFT_PIPE)
 
 
 def test_total_frame_loss_is_the_pipe_lost():
     pipe = Pipeline.straight(12.0, 1.5)
     sc = scenarios.paper_sim(pipeline=pipe, camera_sensor=CameraSensorParams(p_dropout=1.0))
-    res = simulate.run(sc, "truth", seed=0)
+    res = sim.run(sc, "truth", seed=0)
     assert res.metrics["frames_lost"] == res.metrics["frames"]    # every frame lost, the truth controller flies on
     assert res.metrics["success"]
 
 
 def test_unknown_controller_name():
     with pytest.raises(ValueError, match="unknown controller 'nope'; known:"):
-        simulate.run(scenarios.paper_sim(), "nope")
+        sim.run(scenarios.paper_sim(), "nope")
 
 
 @pytest.mark.parametrize("change,field", [
@@ -125,5 +126,5 @@ def test_scenario_validation(change, field):
 
 def test_start_height_gives_the_desired_width():
     sc = scenarios.paper_sim()
-    log = simulate.run(sc.replace(t_max=0.05), "hover", seed=0).log
+    log = sim.run(sc.replace(t_max=0.05), "hover", seed=0).log
     assert log.rho_true[0] == pytest.approx(sc.rho_d, rel=1e-6)

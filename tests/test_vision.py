@@ -1,4 +1,4 @@
-"""Behaviour of the exact pipe view (vs_lib.vision), its drawing and the camera panel."""
+"""Behaviour of the exact pipe view (vs_lib.sensing.silhouette), its drawing and the camera panel."""
 
 import math
 
@@ -10,11 +10,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from vs_lib import plots, widgets  # noqa: E402
-from vs_lib.camera import Camera  # noqa: E402
-from vs_lib.features import FeatureRows, line_feature  # noqa: E402
-from vs_lib.geometry import rotation_wb  # noqa: E402
-from vs_lib.vision import PipeView, observe_cylinder  # noqa: E402
+from vs_lib import plots
+from vs_lib import widgets
+from vs_lib.model.camera import Camera
+from vs_lib.model.features import FeatureRows, line_feature
+from vs_lib.model.geometry import rotation_wb
+from vs_lib.sensing.silhouette import PipeView, observe_cylinder
 
 D = 1.5                      # pipe diameter, m (Table II, simulation)
 R = D / 2

@@ -7,11 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from vs_lib import model, scenarios, simulate
-from vs_lib import state as S
-from vs_lib.ocp import OcpOptions, SolveStats
-from vs_lib.pipeline import Pipeline
-from vs_lib.vmpc import VMPCController, VMPCParams, build_vmpc_ocp
+from vs_lib import model
+from vs_lib.sim import scenarios
+from vs_lib import sim
+from vs_lib.model import state as S
+from vs_lib.controllers.ocp import OcpOptions, SolveStats
+from vs_lib.world.pipeline import Pipeline
+from vs_lib.controllers.vmpc import VMPCController, build_vmpc_ocp
+from vs_lib.controllers.vmpc_problem import VMPCParams
 
 
 @pytest.fixture(scope="module")
@@ -92,17 +95,17 @@ def test_injected_solver_failures_fall_back_and_are_counted(scenario, monkeypatc
         ctrl.ocp.solve = flaky
 
     monkeypatch.setattr(ctrl, "reset", reset_and_break)
-    res = simulate.run(sc, ctrl, seed=0)
+    res = sim.run(sc, ctrl, seed=0)
     m = res.metrics
     assert m["ctrl_solver_failures"] == 10, m
     assert m["ctrl_hover_fallbacks"] >= 1
-    assert m["failure_reason"] in (None, simulate.TIMEOUT)          # no crash: the mission goes on
+    assert m["failure_reason"] in (None, sim.TIMEOUT)          # no crash: the mission goes on
     assert np.all(np.isfinite(res.log.cmd_c[:-1]))       # the last row is the end state, no command
 
 
 def test_eskf_pre_vmpc_completes_a_straight_pipe(scenario):
     sc = scenario.replace(start_lateral=0.3, start_yaw_offset=0.2)
-    m = simulate.run(sc, "eskf-pre-vmpc", seed=0).metrics
+    m = sim.run(sc, "eskf-pre-vmpc", seed=0).metrics
     assert m["success"], m["failure_reason"]
     assert m["ctrl_solver_failures"] == 0
 
@@ -131,7 +134,7 @@ def test_weight_presets():
 
 @pytest.mark.parametrize("name", ["eskf-vmpc", "eskf-pre-vmpc"])
 def test_vmpc_controllers_fly_the_default_track(name):
-    m = simulate.run(scenarios.paper_sim(), name, seed=0).metrics
+    m = sim.run(scenarios.paper_sim(), name, seed=0).metrics
     assert m["success"], m["failure_reason"]
     assert m["inspected_length_m"] > 60.0
     assert m["max_abs_r"] < 0.1 and m["max_abs_theta_err"] < 0.25
@@ -144,7 +147,7 @@ def test_long_frame_loss_brakes_into_the_velocity_hold_instead_of_flying_away(pr
     cam = scenarios.degraded_analog_camera(p_dropout=0.0, p_burst=0.08, burst_mean_frames=15.0, p_outlier=0.0)
     sc = scenarios.paper_real("SP-NW", camera_sensor=cam)
     params = VMPCParams.paper_real(max_hold_s=0.3, max_predict_s=0.6)
-    res = simulate.run(sc, VMPCController(prediction=prediction, params=params), seed=3)
+    res = sim.run(sc, VMPCController(prediction=prediction, params=params), seed=3)
     m, log = res.metrics, res.log
     assert m["ctrl_blind_hover_episodes"] >= 1, m
     assert m["ctrl_blind_hover_ticks"] > 0

@@ -10,8 +10,9 @@ import pytest
 jupyter_client = pytest.importorskip("jupyter_client")
 
 SETUP = """
-from vs_lib import scenarios, widgets_studio as ws
-from vs_lib.pipeline import Pipeline
+from vs_lib.sim import scenarios
+from vs_lib.widgets import studio as ws
+from vs_lib.world.pipeline import Pipeline
 sc = scenarios.paper_sim(pipeline=Pipeline.straight(10.0, 1.5), start_lateral=0.3, t_max=3.0)
 panel = ws.MissionPanel(ws.StudioConfig(method="eskf-vmpc", scenario=sc))
 display(panel.widget)

@@ -8,9 +8,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from vs_lib import animation, scenarios
-from vs_lib import widgets_studio as ws
-from vs_lib.pipeline import Pipeline
+from vs_lib.plots import animation
+from vs_lib.sim import scenarios
+from vs_lib.widgets import studio as ws
+from vs_lib.world.pipeline import Pipeline
 
 
 @pytest.fixture(scope="module")
@@ -131,5 +132,5 @@ def test_progress_callback_of_the_runner(config):
     assert len(seen) >= 5 and seen[-1] == (5.0, 5.0)
     assert all(b == 5.0 for _, b in seen) and [a for a, _ in seen] == sorted(a for a, _ in seen)
     with pytest.raises(ValueError, match="progress must be None or a callable"):
-        from vs_lib import simulate
-        simulate.run(config.scenario, "hover", progress=3)
+        from vs_lib import sim
+        sim.run(config.scenario, "hover", progress=3)

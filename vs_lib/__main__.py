@@ -21,7 +21,7 @@ def main(argv=None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     chk = sub.add_parser("check", help="evaluate the generated model at the paper's nominal state and report")
     chk.add_argument("--no-regenerate", action="store_true",
-                     help="skip the comparison of vs_lib/_generated.py with a fresh SymPy generation")
+                     help="skip the comparison of vs_lib/model/_generated.py with a fresh SymPy generation")
     rep = sub.add_parser("reproduce", help="run the paper's comparative study and write results and figures",
                          description="Fly every method of the paper's comparison in every case over several "
                                      "seeds; write results.json, results.csv, results.md (tables and computed "
@@ -52,7 +52,7 @@ def main(argv=None) -> int:
     exs.add_argument("--list", action="store_true", help="only list the exercises and their statements")
     ns = parser.parse_args(argv)
     if ns.command == "exercises":
-        from vs_lib import exercises
+        from vs_lib.teaching import exercises
         if ns.list:
             for k, e in exercises.REGISTRY.items():
                 print(f"{k:20s} {e.notebook:30s} {e.topic}: {e.statement}")
@@ -68,12 +68,13 @@ def main(argv=None) -> int:
         print(f"{n_ok}/{len(results)} reference solutions pass their checks")
         return 0 if n_ok == len(results) else 1
     if ns.command == "check":
-        from vs_lib.check import report
+        from vs_lib.derivation.model_report import report
         text, ok = report(regenerate=not ns.no_regenerate)
         print(text, end="")
         return 0 if ok else 1
     if ns.command == "reproduce":
-        from vs_lib.study import StudyConfig, reproduce
+        from vs_lib.study.paper import StudyConfig
+        from vs_lib.study.reproduction import reproduce
         try:
             config = StudyConfig(quick=ns.quick, seeds=ns.seeds, weights=ns.weights, noise_for_all=ns.noise_for_all,
                                  quick_segments=ns.segments, tuning=ns.tuning, extended=ns.extended)

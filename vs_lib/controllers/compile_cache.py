@@ -1,0 +1,98 @@
+"""Optional C compilation of CasADi functions, cached on disk, with a clean fallback.
+
+:func:`compiled` turns a CasADi ``Function`` into a shared library built by the
+system's C compiler (``CC``, else ``cc``/``gcc``) and loads it with
+``casadi.external``. The library is cached under :func:`cache_dir`, keyed by a
+hash of the generated C source, the flags and the CasADi version, so a given
+function is compiled once per machine (a compile of the VMPC's QP data takes
+tens of seconds). Nothing requires a compiler: when none is found, the compile
+fails, or the library does not load, the original (virtual-machine) function
+is returned with the reason, and a warning says so.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+
+import casadi as ca
+
+#: Default optimization flags (-O1: most of -O2's speed on CasADi's straight-line code
+#: at a fraction of the compile time for functions of ~10^5 instructions).
+DEFAULT_FLAGS = ("-O1",)
+
+
+def cache_dir() -> str:
+    """Where compiled functions are kept: ``$VS_WORKBOOK_CACHE`` or ``~/.cache/vs_workbook``."""
+    return os.environ.get("VS_WORKBOOK_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "vs_workbook")
+
+
+def find_compiler() -> str | None:
+    """The C compiler to use (``$CC``, ``cc`` or ``gcc`` on the PATH), or None."""
+    for cand in (os.environ.get("CC"), "cc", "gcc"):
+        if cand and shutil.which(cand):
+            return shutil.which(cand)
+    return None
+
+
+def _source(fun: ca.Function) -> str:
+    cg = ca.CodeGenerator(f"{fun.name()}.c", {"with_header": False, "casadi_real": "double"})
+    cg.add(fun)
+    return cg.dump()
+
+
+def library_path(fun: ca.Function, flags=DEFAULT_FLAGS) -> str:
+    """The cache path of ``fun``'s shared library (whether or not it exists yet)."""
+    key = hashlib.sha256("\n".join([_source(fun), " ".join(flags), ca.__version__]).encode()).hexdigest()[:20]
+    return os.path.join(cache_dir(), f"{fun.name()}_{key}.so")
+
+
+def compiled(fun: ca.Function, flags=DEFAULT_FLAGS, timeout_s: float = 600.0) -> tuple[ca.Function, str]:
+    """A compiled copy of ``fun`` and ``"compiled"`` / ``"cached"``, or ``fun`` and why not.
+
+    Parameters
+    ----------
+    fun : casadi.Function
+        Any CasADi function with numeric inputs and outputs (SX or MX).
+    flags : sequence of str
+        Compiler flags besides ``-shared -fPIC``.
+    timeout_s : float
+        Give up on a compile that takes longer, s (> 0).
+
+    Returns
+    -------
+    (casadi.Function, str)
+        The function to call and what happened (``"compiled"``, ``"cached"``,
+        or ``"fallback: <reason>"``).
+    """
+    try:
+        path = library_path(fun, tuple(flags))
+        how = "cached"
+        if not os.path.exists(path):
+            cc = find_compiler()
+            if cc is None:
+                raise RuntimeError("no C compiler on the PATH (set CC)")
+            os.makedirs(cache_dir(), exist_ok=True)
+            with tempfile.TemporaryDirectory(dir=cache_dir()) as tmp:
+                c_file = os.path.join(tmp, f"{fun.name()}.c")
+                with open(c_file, "w") as fh:
+                    fh.write(_source(fun))
+                so_tmp = os.path.join(tmp, "lib.so")
+                subprocess.run([cc, *flags, "-shared", "-fPIC", c_file, "-o", so_tmp, "-lm"], check=True,
+                               capture_output=True, timeout=timeout_s)
+                os.replace(so_tmp, path)              # atomic: parallel builders never see half a file
+            how = "compiled"
+        ext = ca.external(fun.name(), path)
+        if ext.n_in() != fun.n_in() or ext.n_out() != fun.n_out():
+            raise RuntimeError("the loaded library does not match the function")
+        return ext, how
+    except (OSError, RuntimeError, subprocess.SubprocessError) as exc:
+        detail = getattr(exc, "stderr", b"") or b""
+        reason = f"{type(exc).__name__}: {exc}" + (f" ({detail.decode(errors='replace')[:200]})" if detail else "")
+        warnings.warn(f"vs_lib.controllers.compile_cache: using CasADi's virtual machine for {fun.name()}: {reason}", RuntimeWarning,
+                      stacklevel=2)
+        return fun, f"fallback: {reason}"

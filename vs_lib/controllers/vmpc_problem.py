@@ -1,0 +1,201 @@
+"""The VMPC's problem (Eq. 18-23): weights, the prediction model, the output residuals and the input bounds."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import casadi as ca
+import numpy as np
+from vs_lib.model import _generated as gen
+from vs_lib.model import state as S
+from vs_lib.model.backends import CASADI
+from vs_lib.model.unified import GRAVITY
+from vs_lib.controllers.ocp import OcpOptions
+from vs_lib.controllers.terrain_law import TerrainLawParams
+
+
+#: Table III: (phi_theta, phi_r).
+AGGRESSIVE = (0.2, 1.0)
+
+
+CONSERVATIVE = (0.3, 0.3)
+
+
+#: Table II(b), column R: the whole Phi of the small-vehicle experiments.
+PAPER_REAL_PHI = (0.3, 0.1, 0.01, 0.1)
+
+
+#: Terminal costs of :class:`VMPCParams` (``terminal``).
+TERMINALS = ("paper", "riccati")
+
+
+def _weights(name, v, n):
+    a = np.asarray(v, dtype=float)
+    if a.shape != (n,):
+        raise ValueError(f"{name} must be {n} diagonal weights, got shape {a.shape}")
+    if not np.all(np.isfinite(a)) or np.any(a < 0):
+        raise ValueError(f"{name} must be finite and >= 0 (positive semi-definite), got {a.tolist()}")
+    return a
+
+
+@dataclasses.dataclass(frozen=True)
+class VMPCParams:
+    """Weights, horizon and bounds of the VMPC (Table II, III).
+
+    Attributes
+    ----------
+    phi : tuple (4,)
+        ``Phi`` on ``[theta - pi/2, r, v_h - v_hd, v_z - v_zd]``; Table II(b):
+        ``(phi_theta, phi_r, 0.01, 1)``, aggressive ``(0.2, 1.0)``.
+    phi_N : tuple (4,) or None
+        Terminal weight ``Phi_N`` (None: ``Phi``, as in the paper).
+    psi : tuple (3,)
+        ``Psi`` on the body rates (Table II(a)), (rad/s)^-2.
+    psi_c : float
+        Weight on ``(c - m g) / (m g)`` (ours, see the module docstring).
+    ocp : OcpOptions
+    w_max : tuple (3,)
+        Body-rate bounds, rad/s.
+    c_min_g, c_max_g : float
+        Thrust bounds as multiples of ``m g``.
+    terrain : TerrainLawParams or None
+    max_failures : int
+        Consecutive failed solves before the safe hover (>= 1).
+    max_hold_s : float
+        ESKF-VMPC: longest hold of a command without a fresh reliable frame, s
+        (> 0; ours: 0.5 s, 5 frame periods of the small vehicle's camera).
+    max_predict_s : float
+        ESKF-PRE-VMPC: longest flight on feature prediction alone, s (> 0;
+        ours: 2 s, over which the prediction error of notebook 06 stays small).
+
+    terminal : str
+        ``"paper"``: terminal weight ``Phi_N`` on ``x_o`` (Eq. 22);
+        ``"riccati"``: the full Riccati weight of :mod:`vs_lib.controllers.vmpc_terminal` (ours).
+    terminal_margin : float
+        ``kappa >= 0``: the Riccati weight is ``(1 + kappa) P_LQR``, the slack
+        that lets Assumption 1 hold for the nonlinear step near the
+        reference (:func:`vs_lib.controllers.vmpc_terminal.riccati_terminal_weight`); unused
+        with ``"paper"``.
+    """
+
+    phi: tuple = (0.2, 1.0, 0.01, 1.0)
+    phi_N: tuple | None = None
+    psi: tuple = (0.05, 0.05, 0.01)
+    psi_c: float = 1e-3
+    ocp: OcpOptions = OcpOptions()
+    w_max: tuple = (1.5, 1.5, 1.0)
+    c_min_g: float = 0.3
+    c_max_g: float = 1.8
+    terrain: TerrainLawParams | None = None
+    max_failures: int = 5
+    max_hold_s: float = 0.5
+    max_predict_s: float = 2.0
+    terminal: str = "paper"
+    terminal_margin: float = 0.2
+
+    def __post_init__(self):
+        _weights("VMPCParams.phi", self.phi, 4)
+        if self.phi_N is not None:
+            _weights("VMPCParams.phi_N", self.phi_N, 4)
+        _weights("VMPCParams.psi", self.psi, 3)
+        if not (math.isfinite(self.psi_c) and self.psi_c >= 0):
+            raise ValueError(f"VMPCParams.psi_c must be >= 0, got {self.psi_c}")
+        w = np.asarray(self.w_max, float)
+        if w.shape != (3,) or np.any(w <= 0):
+            raise ValueError(f"VMPCParams.w_max must be three rate bounds > 0 rad/s, got {self.w_max}")
+        if not (0 <= self.c_min_g < 1 < self.c_max_g):
+            raise ValueError(f"VMPCParams thrust bounds must satisfy 0 <= c_min_g < 1 < c_max_g, "
+                             f"got {self.c_min_g}, {self.c_max_g}")
+        if not (isinstance(self.max_failures, int) and self.max_failures >= 1):
+            raise ValueError(f"VMPCParams.max_failures must be an integer >= 1, got {self.max_failures!r}")
+        for name in ("max_hold_s", "max_predict_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"VMPCParams.{name} must be > 0, got {v!r}")
+        if self.terminal not in TERMINALS:
+            raise ValueError(f"VMPCParams.terminal must be one of {TERMINALS}, got {self.terminal!r}")
+        if not (isinstance(self.terminal_margin, (int, float)) and math.isfinite(self.terminal_margin)
+                and self.terminal_margin >= 0):
+            raise ValueError(f"VMPCParams.terminal_margin must be finite and >= 0, got {self.terminal_margin!r}")
+        if self.terminal == "riccati":
+            if self.phi_N is not None:
+                raise ValueError("VMPCParams.phi_N is the paper terminal's weight; with terminal='riccati' "
+                                 "the terminal weight comes from the Riccati equation: leave phi_N None")
+            if self.psi_c <= 0 or min(self.psi) <= 0:
+                raise ValueError(f"VMPCParams.terminal='riccati' needs positive input weights psi and psi_c "
+                                 f"(the Riccati equation's R > 0), got psi={tuple(self.psi)}, psi_c={self.psi_c}")
+
+    @classmethod
+    def with_weights(cls, setting: str, **kw) -> "VMPCParams":
+        """``"aggressive"`` or ``"conservative"`` (Table III) with the rest of Table II."""
+        table = {"aggressive": AGGRESSIVE, "conservative": CONSERVATIVE}
+        if setting not in table:
+            raise ValueError(f"setting must be 'aggressive' or 'conservative', got {setting!r}")
+        th, r = table[setting]
+        return cls(phi=(th, r, 0.01, 1.0), **kw)
+
+    @classmethod
+    def paper_real(cls, **kw) -> "VMPCParams":
+        """The small-vehicle weights, Table II(b) column R: ``Phi = diag(0.3, 0.1, 0.01, 0.1)``."""
+        return cls(phi=PAPER_REAL_PHI, **kw)
+
+
+def vmpc_dynamics(scenario):
+    """The VMPC's continuous prediction model ``f(x, u, p)`` on CasADi symbols (Eq. 11, 21).
+
+    ``p = [d_hat (5); z1; z2; v_hd; v_zd]`` (9,); only ``d_hat`` and the
+    depths enter the dynamics.
+    """
+    cam = scenario.camera
+    m, g = scenario.vehicle.mass, GRAVITY
+    y1, y2 = scenario.rows.normalized(cam)
+    R_BC, t_BC = cam.R_BC, cam.t_BC
+
+    def f(x, u, p):
+        return gen.unified_dynamics(x, u, p[0:5], m, g, y1, y2, p[5], p[6], R_BC, t_BC, xp=CASADI)
+
+    return f
+
+
+def output_error(x, p):
+    """``x_o - x_od = [theta - pi/2; r; v_h - v_hd; v_z - v_zd]`` (4,1) on CasADi symbols (Eq. 19, 23)."""
+    v_h = ca.cos(x[S.ALPHA]) * x[S.VX] + ca.sin(x[S.ALPHA]) * x[S.VY]
+    return ca.vertcat(x[S.THETA] - math.pi / 2, x[S.R], v_h - p[7], x[S.VZ] - p[8])
+
+
+def vmpc_residuals(params: VMPCParams, scenario):
+    """The weighted stage and terminal residuals of the VMPC, ``(r(x, u, p), r_N(x, p))``.
+
+    Stage: ``[Phi^1/2 (x_o - x_od); Psi^1/2 omega; psi_c^1/2 (c - m g)/(m g)]``.
+    Terminal: ``Phi_N^1/2 (x_o - x_od)`` (``terminal="paper"``) or
+    ``L^T e`` (``"riccati"``, :func:`vs_lib.controllers.vmpc_terminal.riccati_terminal_weight`).
+    """
+    m, g = scenario.vehicle.mass, GRAVITY
+    sphi = np.sqrt(np.asarray(params.phi, float))
+    spsi = np.sqrt(np.asarray(params.psi, float))
+    spc = math.sqrt(params.psi_c)
+
+    def stage(x, u, p):
+        return ca.vertcat(sphi * output_error(x, p), spsi * u[0:3], spc * (u[3] - m * g) / (m * g))
+
+    if params.terminal == "riccati":
+        from vs_lib import controllers
+        _, _, info = controllers.riccati_terminal_weight(params, scenario)
+        Lt = ca.DM(info.L.T)
+
+        def terminal(x, p):
+            return ca.mtimes(Lt, controllers.heading_frame_error(x, p, g))
+    else:
+        sphiN = np.sqrt(np.asarray(params.phi_N if params.phi_N is not None else params.phi, float))
+
+        def terminal(x, p):
+            return sphiN * output_error(x, p)
+
+    return stage, terminal
+
+
+def input_bounds(params: VMPCParams, scenario):
+    """``(u_lb, u_ub)`` (4,) each: body-rate and thrust bounds."""
+    mg = scenario.vehicle.mass * GRAVITY
+    w = np.asarray(params.w_max, float)
+    return np.r_[-w, params.c_min_g * mg], np.r_[w, params.c_max_g * mg]

@@ -1,0 +1,156 @@
+"""Feature and disturbance estimation in the loop: ESKF-PRE, ESKF on frames only, and holding.
+
+:class:`FeatureEstimator` turns the simulator's measurements (state at the
+tick rate, image features at the camera rate) into the estimate the VMPC
+uses, in one of three modes:
+
+* ``"eskf-pre"`` (the paper's ESKF-PRE, Sec. IV-B): every tick, a fresh
+  reliable frame is a measurement with ``R0``; without one, the predictor of
+  Eq. (16) supplies a pseudo-measurement with ``R1`` (Eq. 17).
+* ``"eskf"`` (the ESKF-VMPC baseline): the filter steps only when a fresh
+  reliable frame arrives, over the time since its previous step.
+* ``"hold"``: the last reliable frame, held (no filter); the reference that
+  prediction has to beat.
+
+Outliers: a fresh frame whose chi fails the ESKF's innovation gate counts as
+no frame (in ``"hold"`` mode every reliable frame is taken).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numpy as np
+from vs_lib.estimation.eskf import ESKF, ESKFParams, FeaturePredictor
+from vs_lib.model.unified import GRAVITY
+
+
+MODES = ("eskf-pre", "eskf", "hold")
+
+
+@dataclasses.dataclass
+class Estimate:
+    """The estimator's output at one tick.
+
+    Attributes
+    ----------
+    chi : ndarray (2,)
+        Estimated ``(theta, r)``.
+    v : ndarray (3,)
+        Estimated velocity in W, m/s.
+    d_hat : ndarray (5,)
+        Estimated lumped disturbance (zeros in ``"hold"`` mode).
+    z : ndarray (2,)
+        Depths of the feature points from the last reliable frame, m.
+    rho, rho_f : float
+        Widths from the last reliable frame, px.
+    fresh : bool
+        A fresh reliable frame was used at this tick.
+    age_s : float
+        Time since the last reliable frame was captured, s.
+    """
+
+    chi: np.ndarray
+    v: np.ndarray
+    d_hat: np.ndarray
+    z: np.ndarray
+    rho: float
+    rho_f: float
+    fresh: bool
+    age_s: float
+
+
+class FeatureEstimator:
+    """See the module docstring.
+
+    Parameters
+    ----------
+    mode : {"eskf-pre", "eskf", "hold"}
+    params : ESKFParams, optional
+    """
+
+    def __init__(self, mode: str = "eskf-pre", params: ESKFParams | None = None):
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        self.mode = mode
+        self.params = params or ESKFParams()
+
+    def reset(self, scenario) -> None:
+        self._camera = scenario.camera
+        self._mass = scenario.vehicle.mass
+        self._rows = scenario.rows.normalized(scenario.camera)
+        self._dt = 1.0 / scenario.state_sensor.rate_hz
+        self.eskf = ESKF(self.params, scenario.camera, self._mass, self._rows)
+        self.predictor = FeaturePredictor(scenario.camera)
+        self._started = False
+        self._last = None          # the last accepted ImageMeasurement
+        self._t_filter = None      # time of the ESKF's last step ("eskf" mode)
+        self.n_fresh = 0
+        self.n_rejected = 0
+
+    @property
+    def started(self) -> bool:
+        """True once a first reliable frame has been seen."""
+        return self._started
+
+    def _nominal_thrust(self, psi) -> float:
+        # The thrust that holds altitude at this tilt; what is not explained by it is the
+        # lumped disturbance's job (used when the controller does not report its thrust).
+        return self._mass * GRAVITY / max(0.3, math.cos(psi[0]) * math.cos(psi[1]))
+
+    def update(self, t: float, meas, image, u=None) -> Estimate | None:
+        """One tick: the state measurement, a new frame or None, the applied input ``u`` (4,) if known.
+
+        Returns None until the first reliable frame.
+        """
+        psi, v_meas, omega = meas.psi, meas.v, meas.omega
+        if u is None:
+            u = np.array([omega[0], omega[1], omega[2], self._nominal_thrust(psi)])
+        img = image if (image is not None and image.reliable) else None
+        if not self._started:
+            if img is None:
+                return None
+            self._started = True
+            self._last = img
+            self.eskf.reset(img.chi, v_meas)
+            self.predictor.correct(img.chi, np.r_[img.eta1, img.eta2], img.z, psi)
+            self._t_filter = t
+            self.n_fresh += 1
+            return self._estimate(t, True)
+        fresh = False
+        if img is not None:
+            if self.mode == "hold" or self.eskf.gate(img.chi):
+                fresh = True
+                self._last = img
+                self.n_fresh += 1
+                self.predictor.correct(img.chi, np.r_[img.eta1, img.eta2], img.z, psi)
+            else:
+                self.n_rejected += 1
+        last = self._last
+        if self.mode == "hold":
+            return self._estimate(t, fresh, chi=last.chi, v=v_meas)
+        nu = np.r_[v_meas, omega]
+        if self.mode == "eskf-pre":
+            if fresh:
+                y = np.r_[last.chi, v_meas]
+                self.eskf.step(self._dt, y, u, psi, eta=np.r_[last.eta1, last.eta2], z=last.z, fresh=True)
+            else:
+                chi_p = self.predictor.predict(self._dt, nu)
+                self.eskf.step(self._dt, np.r_[chi_p, v_meas], u, psi, z=last.z, fresh=False)
+        else:  # "eskf": only on fresh frames, over the time since the previous step
+            if fresh:
+                ts = max(t - self._t_filter, 1e-6)
+                self.eskf.step(ts, np.r_[last.chi, v_meas], u, psi, eta=np.r_[last.eta1, last.eta2],
+                               z=last.z, fresh=True)
+                self._t_filter = t
+        return self._estimate(t, fresh)
+
+    def _estimate(self, t, fresh, chi=None, v=None) -> Estimate:
+        last = self._last
+        if chi is None:   # the filtered estimate at this instant (not the one-step prediction)
+            xf = self.eskf.x_filt
+            chi, v, d = xf[0:2].copy(), xf[2:5].copy(), xf[5:10].copy()
+        else:
+            chi, v, d = np.array(chi, float), np.array(v, float), np.zeros(5)
+        return Estimate(chi=chi, v=v, d_hat=d, z=np.array(last.z), rho=last.rho, rho_f=last.rho_f, fresh=fresh,
+                        age_s=t - last.t_capture)

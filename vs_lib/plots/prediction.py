@@ -1,0 +1,321 @@
+"""Figures of image-feature prediction (Eq. 16-17): midlines in the image, and estimation errors over time.
+
+matplotlib only; nothing in the core imports this module. Without ``ax`` a
+function makes a new :class:`matplotlib.figure.Figure` (not pyplot's, so no
+global state); it always returns what it drew into.
+
+* :func:`draw_midlines`: the picture of the paper's Fig. 10: a camera image
+  (pixels, origin top-left, ``v`` down, Eq. 4) on a dark background, like the
+  black cloth under the pipe in the paper's experiments, with the image centre
+  line (yellow), the true midline (green, dashed), the detected midline (red),
+  the predicted or estimated midline (blue) and the detected edges (white).
+* :func:`plot_prediction_error`: ``|chi_hat - chi_true|`` over a mission for
+  ``theta`` and ``r``, with what happened to each camera frame (ok, outlier,
+  lost, ...) marked along the time axis.
+
+Helpers they use, also for tables: :func:`midline_pixels` (the end points of
+a midline in px), :func:`prediction_error` and :func:`prediction_rmse` (the
+error of a logged ``chi_hat`` against the truth).
+
+A midline ``chi = (theta, r)`` is the image line ``x sin(theta) + y cos(theta) = r``
+(Eq. 5, normalized coordinates); it is drawn through its points on the top
+and bottom rows of the image (:func:`vs_lib.model.features.points_from_chi`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from vs_lib.model.features import points_from_chi
+
+#: Colours of the prediction figures, defined once (the paper's Fig. 10 and a dark image).
+COLORS = {
+    "background": "#101010",
+    "frame": "#5a5a5a",
+    "centre": "#ffd21f",
+    "true": "#2ecc40",
+    "detected": "#ff2a2a",
+    "estimated": "#3d8bff",
+    "edges": "#ffffff",
+    "rows": "#8a8a8a",
+    "theta": "#1f4e9c",
+    "r": "#9467bd",
+}
+#: Marker and colour of each frame event on the time axis (indexed by ``vs_lib.sensing.sensors.EVENT_*``).
+EVENT_STYLE = (("|", "#2ca02c"), ("^", "#ff7f0e"), ("s", "#7f7f7f"), ("x", "#d62728"), ("s", "#000000"))
+
+LABELS = {
+    "centre": r"image centre line ($\chi_d$)",
+    "true": "true midline",
+    "detected": "detected midline",
+    "estimated": "estimated midline",
+    "edges": "detected edges",
+    "rows": "feature rows",
+}
+
+
+def _new_axes(figsize, nrows=1):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, layout="constrained")
+    axs = fig.subplots(nrows, 1, sharex=True, squeeze=False)[:, 0]
+    return axs[0] if nrows == 1 else axs
+
+
+def _check_chi(name: str, chi):
+    if chi is None:
+        return None
+    c = np.asarray(chi, dtype=float)
+    if c.shape != (2,):
+        raise ValueError(f"{name} must be a line feature (theta, r) of shape (2,), got shape {c.shape}")
+    if not np.all(np.isfinite(c)):
+        raise ValueError(f"{name} must be finite (theta rad, r normalized), got {c.tolist()}; "
+                         f"pass None to leave that midline out")
+    if not (0.0 < c[0] < math.pi):
+        raise ValueError(f"{name}: theta must lie in (0, pi) rad, the branch of Eq. (5) on which a midline "
+                         f"crosses every image row, got theta = {c[0]!r}")
+    return c
+
+
+def midline_pixels(camera, chi):
+    """End points ``(u, v)`` (2,), (2,) px of the midline ``chi`` on the top and bottom image rows.
+
+    The rows are ``v = 0`` and ``v = height``, converted to normalized ``y``
+    with the camera (Eq. 4).
+
+    Parameters
+    ----------
+    camera : vs_lib.model.camera.Camera
+    chi : array_like (2,)
+        ``(theta, r)``, theta in (0, pi) rad, r normalized.
+
+    Returns
+    -------
+    u, v : ndarray (2,), ndarray (2,)
+        Pixel coordinates; ``u`` may fall outside the image for a tilted line.
+    """
+    c = _check_chi("chi", chi)
+    y_top, y_bottom = camera.normalized_from_pixel(0.0, np.array([0.0, float(camera.height)]))[1]
+    e_top, e_bottom = points_from_chi(c, float(y_top), float(y_bottom))
+    u, v = camera.pixel_from_normalized(np.array([e_top[0], e_bottom[0]]), np.array([e_top[1], e_bottom[1]]))
+    return np.asarray(u, dtype=float), np.asarray(v, dtype=float)
+
+
+def _edges(edges_px):
+    """``edges_px`` as a list of (N, 2) polylines in px."""
+    if edges_px is None:
+        return []
+    if isinstance(edges_px, np.ndarray) and edges_px.ndim == 2:
+        edges_px = [edges_px]
+    out = []
+    for i, e in enumerate(edges_px):
+        a = np.asarray(e, dtype=float)
+        if a.ndim != 2 or a.shape[1] != 2 or a.shape[0] < 2:
+            raise ValueError(f"edges_px[{i}] must be a polyline of pixel points (u, v) of shape (N >= 2, 2), "
+                             f"got shape {a.shape}")
+        out.append(a)
+    return out
+
+
+def draw_midlines(camera, rows, chi_true, chi_detected=None, chi_predicted=None, edges_px=None, ax=None,
+                  title=None, *, edges_label=None):
+    """The camera image with the true, detected and predicted midlines: the picture of the paper's Fig. 10.
+
+    Drawn in pixels like an image (origin top-left, ``u`` right, ``v`` down,
+    Eq. 4), on a dark background: the image centre line ``u = cu`` (yellow;
+    a midline there is the desired ``chi_d = (pi/2, 0)``), the feature rows
+    (grey, dotted; where ``eta1`` and ``eta2`` are read), the true midline
+    (green, dashed), the detected midline (red), the predicted or estimated
+    midline (blue), each the line ``x sin(theta) + y cos(theta) = r`` of its
+    ``chi`` drawn through its points on the top and bottom image rows
+    (:func:`vs_lib.model.features.points_from_chi`), and optionally the detected
+    edges (white). A text box gives each line's ``theta - pi/2`` and ``r``.
+
+    Parameters
+    ----------
+    camera : vs_lib.model.camera.Camera
+        Intrinsics and image size.
+    rows : vs_lib.model.features.FeatureRows or None
+        Feature rows (px) to draw; None draws none.
+    chi_true : array_like (2,) or None
+        The true feature ``(theta, r)`` (rad, normalized); None leaves it out.
+    chi_detected : array_like (2,), optional
+        What the detector returned (noise, a false edge); leave it out for a
+        lost frame.
+    chi_predicted : array_like (2,), optional
+        The predicted (Eq. 16) or estimated (ESKF) feature.
+    edges_px : sequence of array_like (N, 2), optional
+        Detected edges as polylines of pixel points ``(u, v)`` (NaN breaks a
+        line), e.g. the left and right edge over the image rows.
+    ax : matplotlib.axes.Axes, optional
+        By default a new Figure (not pyplot's) with one Axes.
+    title : str, optional
+    edges_label : str, optional
+        Legend entry of ``edges_px`` (default "detected edges"; e.g. "exact
+        silhouette" when the edges come from the simulator's truth).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+
+    Raises
+    ------
+    ValueError
+        If a ``chi`` is not a finite pair with ``theta`` in (0, pi) rad, or
+        ``edges_px`` is not a sequence of (N, 2) polylines.
+    """
+    from matplotlib.patches import Rectangle
+
+    chis = {"true": _check_chi("chi_true", chi_true), "detected": _check_chi("chi_detected", chi_detected),
+            "estimated": _check_chi("chi_predicted", chi_predicted)}
+    edges = _edges(edges_px)
+    if ax is None:
+        ax = _new_axes((6.4, 6.4 * camera.height / camera.width + 1.3))
+    W, H = camera.width, camera.height
+    ax.add_patch(Rectangle((0, 0), W, H, facecolor=COLORS["background"], edgecolor=COLORS["frame"],
+                           linewidth=1.0, zorder=0))
+    clip = Rectangle((0, 0), W, H, transform=ax.transData, facecolor="none")
+
+    def line(u, v, key, **kw):
+        (ln,) = ax.plot(u, v, color=COLORS[key], label=kw.pop("label", LABELS[key]), **kw)
+        ln.set_clip_path(clip)
+        return ln
+
+    for i, e in enumerate(edges):
+        line(e[:, 0], e[:, 1], "edges", linewidth=1.6, zorder=2,
+             label=(edges_label or LABELS["edges"]) if i == 0 else "_nolegend_")
+    if rows is not None:
+        for i, v in enumerate((rows.center, rows.front)):
+            line([0, W], [v, v], "rows", linestyle=":", linewidth=0.8, zorder=1,
+                 label=LABELS["rows"] if i == 0 else "_nolegend_")
+    line([camera.cu, camera.cu], [0, H], "centre", linewidth=1.4, zorder=3)
+    styles = {"true": dict(linestyle="--", linewidth=2.0, zorder=6),
+              "detected": dict(linewidth=2.0, zorder=4),
+              "estimated": dict(linewidth=2.0, zorder=5)}
+    text = []
+    for key in ("true", "detected", "estimated"):
+        c = chis[key]
+        if c is None:
+            continue
+        u, v = midline_pixels(camera, c)
+        line(u, v, key, **styles[key])
+        text.append(rf"{key}: $\theta - \pi/2$ = {math.degrees(c[0] - math.pi / 2):+.1f}$^\circ$, "
+                    rf"$r$ = {c[1]:+.3f}")
+    if text:
+        ax.text(0.015, 0.975, "\n".join(text), transform=ax.transAxes, va="top", ha="left", fontsize=8,
+                color="white", zorder=9,
+                bbox=dict(boxstyle="round", facecolor="black", alpha=0.6, edgecolor=COLORS["frame"]))
+    margin = 0.02 * W
+    ax.set_xlim(-margin, W + margin)
+    ax.set_ylim(H + margin, -margin)      # v down, like an image
+    ax.set_aspect("equal")
+    ax.set_xlabel("u (px)")
+    ax.set_ylabel("v (px)")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3, fontsize=8, facecolor=COLORS["background"],
+              edgecolor=COLORS["frame"], labelcolor="white", framealpha=1.0)
+    if title is not None:
+        ax.set_title(title)
+    return ax
+
+
+def prediction_error(log):
+    """``|chi_hat - chi_true|`` (K, 2) of a logged mission: theta (rad) and r (normalized), NaN where undefined.
+
+    Parameters
+    ----------
+    log : vs_lib.sim.log.Log
+        Needs ``diagnostics["chi_hat_theta"]`` and ``["chi_hat_r"]`` (logged
+        by :class:`vs_lib.controllers.ground_truth.EstimatingTruthController`).
+    """
+    dg = log.diagnostics
+    missing = [k for k in ("chi_hat_theta", "chi_hat_r") if k not in dg]
+    if missing:
+        raise ValueError(f"the log has no estimate ({', '.join(missing)} missing from log.diagnostics); fly a "
+                         "controller that logs chi_hat, e.g. vs_lib.controllers.ground_truth.EstimatingTruthController")
+    chi_hat = np.stack([dg["chi_hat_theta"], dg["chi_hat_r"]], axis=1)
+    return np.abs(chi_hat - log.chi_true)
+
+
+def prediction_rmse(log, t_from: float = 0.0):
+    """RMSE ``(theta rad, r normalized)`` of ``chi_hat`` against ``chi_true`` over the ticks from ``t_from`` s.
+
+    Only ticks where both the estimate and the truth exist count (the
+    estimate starts with the first reliable frame; the truth needs a full
+    view). NaN when there is no such tick.
+    """
+    err = prediction_error(log)
+    ok = np.isfinite(err).all(axis=1) & (np.asarray(log.t) >= t_from)
+    if not ok.any():
+        return math.nan, math.nan
+    e = err[ok]
+    return float(np.sqrt(np.mean(e[:, 0] ** 2))), float(np.sqrt(np.mean(e[:, 1] ** 2)))
+
+
+def plot_prediction_error(log, ax=None):
+    """Estimation error ``|chi_hat - chi_true|`` over a mission, with the camera frames' events marked.
+
+    One curve for ``theta`` (rad) and one for ``r`` (normalized), each with
+    its RMSE over the ticks where both the estimate and the truth exist. The
+    camera frames are marked along the bottom of each Axes at their capture
+    times, by what happened to them (``vs_lib.sensing.sensors.EVENT_*``): ok
+    (green ``|``), outlier (orange triangle), lost (red cross), partial or
+    not visible (grey or black square); the bottom strip is kept free of the
+    curves for them.
+
+    Parameters
+    ----------
+    log : vs_lib.sim.log.Log
+        A log with ``diagnostics["chi_hat_theta"]``, ``["chi_hat_r"]``.
+    ax : matplotlib.axes.Axes or pair of Axes, optional
+        One Axes: both errors on it; two: theta on the first, r on the
+        second. By default a new Figure with two stacked Axes sharing time.
+
+    Returns
+    -------
+    matplotlib.axes.Axes or ndarray of 2 Axes
+        What was drawn into.
+
+    Raises
+    ------
+    ValueError
+        If the log holds no estimate, or ``ax`` is neither one Axes nor two.
+    """
+    from vs_lib.sensing.sensors import EVENT_NAMES
+
+    err = prediction_error(log)
+    if ax is None:
+        ax = _new_axes((8.0, 4.8), nrows=2)
+    pair = np.ndim(ax) == 1
+    if pair and len(ax) != 2:
+        raise ValueError(f"ax must be one Axes or a pair of Axes, got {len(ax)}")
+    axs = list(ax) if pair else [ax, ax]
+    names = ((r"$|\hat\theta - \theta|$", "rad", COLORS["theta"]), (r"$|\hat r - r|$", "normalized", COLORS["r"]))
+    for i, (name, unit, color) in enumerate(names):
+        e = err[:, i]
+        ok = np.isfinite(e)
+        rmse = math.sqrt(float(np.mean(e[ok] ** 2))) if ok.any() else math.nan
+        axs[i].plot(log.t, e, color=color, linewidth=1.0, label=f"{name} (RMSE {rmse:.3g} {unit})")
+    for j, a in enumerate(axs if pair else axs[:1]):
+        drawn = err[:, j] if pair else err
+        top = max(float(np.nanmax(drawn)) if np.isfinite(drawn).any() else 0.0, 1e-12) * 1.08
+        strip = 0.16 * top                       # room below zero for the frame events
+        a.set_ylim(-strip, top)
+        a.axhline(0.0, color="0.6", linewidth=0.6)
+        a.grid(True, linewidth=0.3)
+        ev = np.asarray(log.frames_event)
+        for code in np.unique(ev):
+            marker, color = EVENT_STYLE[int(code)]
+            sel = ev == code
+            a.plot(np.asarray(log.frames_t)[sel], np.full(sel.sum(), -0.5 * strip), linestyle="none",
+                   marker=marker, markersize=4 if marker == "|" else 5, color=color,
+                   label=f"{EVENT_NAMES[int(code)]} frame ({sel.sum()})")
+        a.legend(loc="upper right", fontsize=7, ncol=3)
+        if pair:
+            a.set_ylabel(f"error ({names[j][1]})")
+    if not pair:
+        axs[0].set_ylabel("error (rad, normalized)")
+    axs[-1].set_xlabel("t (s)")
+    axs[0].set_title(r"estimation error $|\hat\chi - \chi|$ and the camera frames")
+    return np.array(axs) if pair else ax

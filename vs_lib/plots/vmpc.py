@@ -1,0 +1,522 @@
+"""Figures of the VMPC (Eq. 18-24): the predicted horizon, the inputs, the height profile, the solve times.
+
+matplotlib only; nothing in the core imports this module. The functions read
+a :class:`vs_lib.sim.log.Log` and, for the horizon, the solution of one
+solve of the VMPC's OCP (:func:`vs_lib.controllers.vmpc.build_vmpc_ocp`):
+
+* :func:`plot_horizon`: the predicted ``x_o = [theta; r; v_h; v_z]`` of one
+  solve over its ``N tp`` horizon (Eq. 19, 22) against what the vehicle then
+  did;
+* :func:`plot_inputs`: the body rates and the thrust sent to the plant, with
+  the input bounds of the OCP;
+* :func:`plot_height_profile`: the height above the pipe axis along the arc
+  length, with the apparent widths ``rho``, ``rho_f`` and ``rho_d`` on a twin
+  axis (what Eq. 24 regulates);
+* :func:`plot_solve_times_over_t`: the wall time of each solve over the
+  mission against the tick period.
+
+:class:`HorizonRecorder` wraps a :class:`vs_lib.controllers.vmpc.VMPCController` in a
+closed-loop run and keeps a copy of the predicted horizon (:class:`Horizon`)
+of the first successful solve at or after each requested time, so that
+:func:`plot_horizon` can draw it against the same run's log.
+
+Every plotting function draws into the given Axes or into a new
+:class:`matplotlib.figure.Figure` (no pyplot state) and returns the Axes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from vs_lib.model import state as S
+
+#: Colours of these figures, defined once.
+VMPC_COLORS = {
+    "theta": "#1f77b4",
+    "r": "#d62728",
+    "v_h": "#2ca02c",
+    "v_z": "#9467bd",
+    "prediction": "#000000",
+    "estimate": "#ff7f0e",
+    "reference": "#7f7f7f",
+    "solve": "#1f4e9c",
+    "height": "#8c564b",
+    "rho": "#17becf",
+    "rho_f": "#bcbd22",
+    "joint": "#bfbfbf",
+}
+#: Colours of the three body rates (x, y, z) and the thrust.
+INPUT_COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#8c564b")
+
+
+def _new_axes(figsize, nrows=1, sharex=False):
+    """A new Figure (no pyplot state) with ``nrows`` stacked Axes."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, layout="constrained")
+    axs = fig.subplots(nrows, 1, sharex=sharex, squeeze=False)[:, 0]
+    return axs[0] if nrows == 1 else axs
+
+
+def _axes_sequence(ax, n, what):
+    if np.ndim(ax) != 1 or len(ax) != n:
+        raise ValueError(f"ax must be a sequence of {n} Axes ({what})")
+    return list(ax)
+
+
+# ---------------------------------------------------------------------------
+# The horizon of one solve
+# ---------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class Horizon:
+    """The solution of one solve of the VMPC's OCP.
+
+    Attributes
+    ----------
+    t : float
+        Time of the solve, s (the time of ``X[0]``).
+    X : ndarray (N+1, 8)
+        Predicted states ``[theta, r, vx, vy, vz, phi, beta, alpha]`` at
+        ``t + k tp`` (rad, -, m/s, rad).
+    U : ndarray (N, 4)
+        Planned inputs ``[wx, wy, wz, c]`` (rad/s, N), each held over ``tp``.
+    tp : float
+        Prediction step, s.
+    p : ndarray (9,) or None
+        The OCP's parameters ``[d_hat (5); z1; z2; v_hd; v_zd]`` of that solve
+        (None if unknown): ``v_hd`` and ``v_zd`` are the references of
+        ``v_h`` and ``v_z`` (Eq. 23).
+    """
+
+    t: float
+    X: np.ndarray
+    U: np.ndarray
+    tp: float
+    p: np.ndarray | None = None
+
+    @property
+    def times(self) -> np.ndarray:
+        """Times of the predicted states, ``t + k tp`` (N+1,), s."""
+        return self.t + self.tp * np.arange(self.X.shape[0])
+
+    @property
+    def x_o(self) -> np.ndarray:
+        """The optimization output ``[theta, r, v_h, v_z]`` (N+1, 4) of the prediction (Eq. 18-19)."""
+        return _x_o(self.X[:, S.THETA], self.X[:, S.R], self.X[:, S.V], self.X[:, S.ALPHA])
+
+    @classmethod
+    def of(cls, ocp, t: float = 0.0, p=None) -> "Horizon":
+        """The stored solution of a :class:`vs_lib.controllers.ocp.LeastSquaresOcp` after a solve at time ``t`` s."""
+        try:
+            X, U = ocp.trajectory()
+        except (TypeError, RuntimeError):      # no stored solution
+            raise ValueError("the OCP holds no solution yet: call ocp.solve(x0, p) first") from None
+        return cls(t=float(t), X=np.array(X, float), U=np.array(U, float), tp=float(ocp.options.tp),
+                   p=None if p is None else np.array(p, float))
+
+
+def _x_o(theta, r, v, alpha):
+    v = np.asarray(v, float)
+    v_h = np.cos(alpha) * v[:, 0] + np.sin(alpha) * v[:, 1]         # Eq. (18)
+    return np.column_stack([theta, r, v_h, v[:, 2]])
+
+
+def log_x_o(log) -> np.ndarray:
+    """What the vehicle did, as ``x_o = [theta, r, v_h, v_z]`` (K, 4): true features, true velocity, true yaw."""
+    return _x_o(log.chi_true[:, 0], log.chi_true[:, 1], log.v, log.psi[:, 2])
+
+
+def horizon_error(horizon: Horizon, log) -> dict:
+    """Prediction minus what then happened, at the predicted instants inside the log.
+
+    The log is interpolated linearly at ``horizon.times`` (instants past the
+    end of the log, or where the true feature is NaN, are left out).
+
+    Returns
+    -------
+    dict
+        ``"t"`` (M,) s after the solve, ``"error"`` (M, 4) of
+        ``[theta (rad), r (-), v_h (m/s), v_z (m/s)]`` and ``"rms"`` (4,).
+    """
+    truth = log_x_o(log)
+    tk = horizon.times
+    inside = (tk >= log.t[0]) & (tk <= log.t[-1])
+    tk = tk[inside]
+    pred = horizon.x_o[inside]
+    true = np.column_stack([np.interp(tk, log.t, truth[:, j]) for j in range(4)])
+    ok = np.isfinite(true).all(axis=1)
+    err = pred[ok] - true[ok]
+    rms = np.sqrt(np.mean(err**2, axis=0)) if len(err) else np.full(4, math.nan)
+    return {"t": tk[ok] - horizon.t, "error": err, "rms": rms}
+
+
+def plot_horizon(horizon, log=None, t_solve=None, ax=None, lookback=None):
+    """The predicted horizon of one solve against what then happened.
+
+    Four panels over time: ``theta - pi/2`` (rad), ``r`` (-), the speed along
+    the heading ``v_h`` (m/s, Eq. 18) and the vertical speed ``v_z`` (m/s):
+    the optimization output ``x_o`` of Eq. (19). The prediction (black dots,
+    one per ``tp``) starts at the solve's initial state, which is the
+    estimate (``chi_hat`` of the ESKF), not the truth. With a log, the true
+    ``chi`` and velocity (coloured line) are drawn from ``lookback`` s before
+    the solve to the end of the horizon, with the estimate ``chi_hat``
+    (orange, dotted) where the log has it. The references of Eq. (23) are
+    dashed grey: ``chi_d = (pi/2, 0)``, and ``v_hd``, ``v_zd`` when the
+    horizon carries its parameters ``p``.
+
+    Parameters
+    ----------
+    horizon : Horizon or vs_lib.controllers.ocp.LeastSquaresOcp
+        The solve to draw; an OCP is read through its ``trajectory()`` (its
+        last solve) and ``options.tp``.
+    log : vs_lib.sim.log.Log, optional
+        The run the solve belongs to.
+    t_solve : float, optional
+        Time of the solve in the log's clock, s; default ``horizon.t`` (a
+        :class:`Horizon`) or 0 (an OCP).
+    ax : sequence of 4 Axes, optional
+        Default: a new Figure with four stacked Axes sharing the time axis.
+    lookback : float, optional
+        Seconds of the log drawn before the solve; default a quarter of the horizon.
+
+    Returns
+    -------
+    ndarray of 4 Axes
+    """
+    if not isinstance(horizon, Horizon):
+        if not (callable(getattr(horizon, "trajectory", None)) and hasattr(horizon, "options")):
+            raise ValueError(f"horizon must be a Horizon or a LeastSquaresOcp, got {type(horizon).__name__}")
+        horizon = Horizon.of(horizon, t=0.0 if t_solve is None else t_solve)
+    t0 = horizon.t if t_solve is None else float(t_solve)
+    if not math.isfinite(t0):
+        raise ValueError(f"t_solve must be a finite time in s, got {t_solve}")
+    horizon = dataclasses.replace(horizon, t=t0)
+    span = horizon.tp * (horizon.X.shape[0] - 1)
+    lookback = 0.25 * span if lookback is None else float(lookback)
+    if lookback < 0:
+        raise ValueError(f"lookback must be >= 0 s, got {lookback}")
+    if ax is None:
+        ax = _new_axes((8.0, 7.5), nrows=4, sharex=True)
+    axs = _axes_sequence(ax, 4, "theta, r, v_h, v_z")
+    pred = horizon.x_o
+    pred[:, 0] -= math.pi / 2
+    tk = horizon.times
+    names = (r"$\theta - \pi/2$", r"$r$", r"$v_h$", r"$v_z$")
+    units = ("rad", "-", "m/s", "m/s")
+    colors = [VMPC_COLORS[k] for k in ("theta", "r", "v_h", "v_z")]
+    refs = [0.0, 0.0, None, None]
+    if horizon.p is not None and len(horizon.p) >= 9:
+        refs[2], refs[3] = float(horizon.p[7]), float(horizon.p[8])
+    if log is not None:
+        sel = (log.t >= t0 - lookback - 1e-9) & (log.t <= t0 + span + 1e-9)
+        truth = log_x_o(log)[sel]
+        truth[:, 0] -= math.pi / 2
+        dg = getattr(log, "diagnostics", None) or {}
+        est = [dg.get("chi_hat_theta"), dg.get("chi_hat_r")]
+        for j in range(4):
+            axs[j].plot(log.t[sel], truth[:, j], color=colors[j], linewidth=1.5, label=f"{names[j]} flown (true)")
+        for j in range(2):
+            if est[j] is not None and np.isfinite(est[j][sel]).any():
+                e = np.asarray(est[j], float)[sel] - (math.pi / 2 if j == 0 else 0.0)
+                axs[j].plot(log.t[sel], e, ":", color=VMPC_COLORS["estimate"], linewidth=1.3,
+                            label="estimate (ESKF)")
+    for j in range(4):
+        a = axs[j]
+        a.plot(tk, pred[:, j], "o-", color=VMPC_COLORS["prediction"], markersize=2.5, linewidth=0.9,
+               label="predicted at the solve")
+        if refs[j] is not None:
+            a.axhline(refs[j], color=VMPC_COLORS["reference"], linestyle="--", linewidth=0.9, label="reference")
+        a.axvline(t0, color=VMPC_COLORS["reference"], linewidth=0.6)
+        a.set_ylabel(f"{names[j]} ({units[j]})")
+        a.grid(True, linewidth=0.3)
+        a.legend(loc="best", fontsize=7, ncol=2)
+    axs[0].set_title(f"horizon of the solve at t = {t0:.2f} s: N = {horizon.X.shape[0] - 1}, "
+                     f"tp = {horizon.tp:g} s", fontsize=10)
+    axs[-1].set_xlabel("t (s)")
+    return np.asarray(axs)
+
+
+class HorizonRecorder:
+    """A VMPC controller that keeps its predicted horizon at given times (for :func:`plot_horizon`).
+
+    It flies exactly as the wrapped controller (every call is passed on) and,
+    at the first successful solve at or after each time in ``times``,
+    stores a :class:`Horizon` with that solve's parameters ``p``.
+
+    Parameters
+    ----------
+    controller : vs_lib.controllers.vmpc.VMPCController
+        Anything with ``reset``, ``update``, an ``ocp`` (rebuilt by
+        ``reset``) with ``solve``, ``trajectory()`` and ``options.tp``.
+    times : sequence of float
+        Times of the wanted solves, s.
+
+    Attributes
+    ----------
+    horizons : list of Horizon
+        One per time reached (fewer if the run ended earlier), in order.
+    name : str
+        The wrapped controller's name (the run is labelled with it).
+    """
+
+    def __init__(self, controller, times):
+        for attr in ("reset", "update"):
+            if not callable(getattr(controller, attr, None)):
+                raise ValueError(f"controller must have reset() and update(); {type(controller).__name__} "
+                                 f"has no {attr}()")
+        ts = np.sort(np.asarray(times, dtype=float).ravel())
+        if ts.size == 0 or not np.all(np.isfinite(ts)):
+            raise ValueError(f"times must be one or more finite times in s, got {times!r}")
+        self.controller = controller
+        self.times = ts
+        self.name = getattr(controller, "name", type(controller).__name__)
+        self.horizons: list[Horizon] = []
+        self._next = 0
+        self._last_p = None
+
+    def reset(self, scenario) -> None:
+        self.controller.reset(scenario)
+        self.horizons = []
+        self._next = 0
+        ocp = self.controller.ocp
+        solve = ocp.solve
+
+        def solve_and_keep_p(x0, p, u_guess=None):
+            self._last_p = np.array(p, dtype=float)
+            return solve(x0, p, u_guess)
+
+        ocp.solve = solve_and_keep_p          # the instance attribute shadows the method
+
+    def update(self, t, meas, image):
+        self._last_p = None
+        cmd = self.controller.update(t, meas, image)
+        if self._last_p is not None and self._next < len(self.times) and t >= self.times[self._next] - 1e-9:
+            ok = self.controller.diagnostics().get("solve_ok", 1.0) if hasattr(self.controller, "diagnostics") \
+                else 1.0
+            if ok == 1.0:
+                self.horizons.append(Horizon.of(self.controller.ocp, t=t, p=self._last_p))
+                while self._next < len(self.times) and self.times[self._next] <= t + 1e-9:
+                    self._next += 1
+        return cmd
+
+    def diagnostics(self) -> dict:
+        return self.controller.diagnostics() if hasattr(self.controller, "diagnostics") else {}
+
+    def events(self) -> dict:
+        return self.controller.events() if hasattr(self.controller, "events") else {}
+
+
+# ---------------------------------------------------------------------------
+# Inputs, solve times
+# ---------------------------------------------------------------------------
+def _bounds(bounds):
+    if bounds is None:
+        return None
+    if hasattr(bounds, "u_lb") and hasattr(bounds, "u_ub"):
+        lb, ub = bounds.u_lb, bounds.u_ub
+    else:
+        try:
+            lb, ub = bounds
+        except (TypeError, ValueError):
+            raise ValueError("bounds must be (u_lb, u_ub), each (4,) [wx, wy, wz (rad/s), c (N)], "
+                             "or an OCP with u_lb and u_ub") from None
+    lb, ub = np.asarray(lb, float), np.asarray(ub, float)
+    if lb.shape != (4,) or ub.shape != (4,):
+        raise ValueError(f"bounds must be two (4,) arrays [wx, wy, wz, c], got shapes {lb.shape}, {ub.shape}")
+    return lb, ub
+
+
+def plot_inputs(log, ax=None, bounds=None, hover_thrust=None):
+    """The body-rate and thrust commands of a mission (``cmd_omega``, ``cmd_c``), with the bounds.
+
+    Two panels over time: the body rates ``wx, wy, wz`` (rad/s) and the
+    collective thrust ``c`` (N) sent to the plant, drawn as steps (each
+    command is held over the tick; ESKF-VMPC holds it until the next frame).
+    With ``bounds`` the input bounds of the OCP are dashed lines in the same
+    colours; ``hover_thrust`` (``m g``, N) is a thin grey line.
+
+    Parameters
+    ----------
+    log : vs_lib.sim.log.Log
+    ax : sequence of 2 Axes, optional
+        Rates, thrust. Default: a new Figure with two stacked Axes sharing the time axis.
+    bounds : (u_lb, u_ub) or an OCP, optional
+        Lower and upper bounds (4,) each, ``[wx, wy, wz (rad/s), c (N)]``,
+        or any object with ``u_lb``, ``u_ub`` (:class:`vs_lib.controllers.ocp.LeastSquaresOcp`).
+    hover_thrust : float, optional
+        The thrust that balances gravity, N.
+
+    Returns
+    -------
+    ndarray of 2 Axes
+    """
+    bd = _bounds(bounds)
+    if ax is None:
+        ax = _new_axes((8.0, 4.8), nrows=2, sharex=True)
+    a_w, a_c = _axes_sequence(ax, 2, "body rates, thrust")
+    t = log.t
+    for i, name in enumerate(("x", "y", "z")):
+        a_w.plot(t, log.cmd_omega[:, i], color=INPUT_COLORS[i], linewidth=1.0, drawstyle="steps-post",
+                 label=rf"$\omega_{name}$")
+        if bd is not None:
+            for b in (bd[0][i], bd[1][i]):
+                a_w.axhline(b, color=INPUT_COLORS[i], linestyle="--", linewidth=0.8, alpha=0.7)
+    if bd is not None:
+        a_w.plot([], [], color="0.4", linestyle="--", linewidth=0.8, label="bounds")
+        finite = np.abs(log.cmd_omega[np.isfinite(log.cmd_omega)])
+        peak = float(finite.max()) if finite.size else 0.0
+        w_max = float(np.max(np.abs(np.r_[bd[0][:3], bd[1][:3]])))
+        if peak < 0.2 * w_max:         # commands far inside the bounds: zoom in, say where the bounds are
+            lim = max(1.3 * peak, 1e-3)
+            a_w.set_ylim(-lim, lim)
+            a_w.text(0.01, 0.03, f"bounds at ±{w_max:g} rad/s, off the scale", transform=a_w.transAxes,
+                     fontsize=7, color="0.3")
+    a_w.axhline(0.0, color="0.6", linewidth=0.5)
+    a_w.set_ylabel("body rate (rad/s)")
+    a_w.set_title("body-rate commands to the plant", fontsize=10)
+    a_c.plot(t, log.cmd_c, color=INPUT_COLORS[3], linewidth=1.0, drawstyle="steps-post", label="$c$")
+    if hover_thrust is not None:
+        a_c.axhline(float(hover_thrust), color="0.5", linewidth=0.8, label=f"$m g$ = {float(hover_thrust):.2f} N")
+    if bd is not None:
+        for b in (bd[0][3], bd[1][3]):
+            a_c.axhline(b, color=INPUT_COLORS[3], linestyle="--", linewidth=0.8, alpha=0.7)
+        a_c.plot([], [], color=INPUT_COLORS[3], linestyle="--", linewidth=0.8,
+                 label=f"bounds {bd[0][3]:.1f} .. {bd[1][3]:.1f} N")
+    a_c.set_ylabel("thrust (N)")
+    a_c.set_title("collective thrust command (before the plant's thrust map)", fontsize=10)
+    a_c.set_xlabel("t (s)")
+    for a in (a_w, a_c):
+        a.grid(True, linewidth=0.3)
+        a.legend(loc="upper right", fontsize=7, ncol=5)
+    return np.asarray([a_w, a_c])
+
+
+def plot_solve_times_over_t(log, ax=None, budget_ms=None):
+    """The wall time of each MPC solve over the mission (``diagnostics["solve_ms"]``).
+
+    One dot per solve, the median and the 95th percentile as lines and, with
+    ``budget_ms``, the time available per tick (10 ms at the 100 Hz state
+    rate). ESKF-PRE-VMPC solves on every tick, ESKF-VMPC only on ticks with a
+    fresh reliable frame, so its dots are sparser. Without solve times the
+    Axes carry a message.
+
+    Parameters
+    ----------
+    log : vs_lib.sim.log.Log
+    ax : matplotlib.axes.Axes, optional
+    budget_ms : float, optional
+        Tick period, ms.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    if ax is None:
+        ax = _new_axes((8.0, 2.8))
+    dg = getattr(log, "diagnostics", None) or {}
+    ms = np.asarray(dg.get("solve_ms", np.full(len(log.t), np.nan)), float)
+    ok = np.isfinite(ms)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("solve (ms)")
+    if not ok.any():
+        ax.text(0.5, 0.5, "no MPC solves logged", transform=ax.transAxes, ha="center", va="center",
+                fontsize=9, color="#a00000")
+        ax.set_title("MPC solve times", fontsize=10)
+        return ax
+    med, p95 = float(np.median(ms[ok])), float(np.percentile(ms[ok], 95))
+    ax.plot(log.t[ok], ms[ok], ".", color=VMPC_COLORS["solve"], markersize=2.5, label=f"{ok.sum()} solves")
+    ax.axhline(med, color=VMPC_COLORS["solve"], linewidth=1.2, label=f"median {med:.2f} ms")
+    ax.axhline(p95, color="#d62728", linewidth=1.0, linestyle="--", label=f"p95 {p95:.2f} ms")
+    if budget_ms is not None:
+        ax.axhline(float(budget_ms), color="0.2", linewidth=1.0, linestyle=":",
+                   label=f"tick period {float(budget_ms):g} ms")
+    ax.set_ylim(0.0, 1.08 * max(float(ms[ok].max()), float(budget_ms or 0.0)))
+    ax.set_title(f"MPC wall time per solve: median {med:.2f} ms, p95 {p95:.2f} ms, max {ms[ok].max():.1f} ms",
+                 fontsize=10)
+    ax.grid(True, linewidth=0.3, which="both")
+    ax.legend(loc="upper right", fontsize=7, ncol=4)
+    return ax
+
+
+# ---------------------------------------------------------------------------
+# Height over the pipe (Eq. 24)
+# ---------------------------------------------------------------------------
+def plot_height_profile(log, pipeline, ax=None, rho_d=None, height_d=None, label=None, color=None):
+    """Height above the pipe axis over the arc length, with the apparent widths on a twin axis.
+
+    Left axis: ``log.height`` (m), the vertical offset of the body from the
+    nearest axis point, against ``log.s``, with ``height_d`` dashed. Right
+    (twin) axis: the true widths ``rho`` (centre row) and ``rho_f`` (front
+    row, thin), px, with ``rho_d`` dashed. Eq. (24) regulates ``rho`` to
+    ``rho_d`` with its first term and feeds ``rho_f - rho`` forward with its
+    second. The segment joints are grey lines, labelled with the slope.
+
+    Parameters
+    ----------
+    log : vs_lib.sim.log.Log
+    pipeline : vs_lib.world.pipeline.Pipeline
+        The flown pipe (for the joints and slopes).
+    ax : Axes or pair of Axes, optional
+        One Axes: the widths go on its twin; a pair ``(height, widths)``:
+        drawn into both (to overlay several runs). Default: a new Figure.
+    rho_d : float, optional
+        Desired width, px.
+    height_d : float, optional
+        Height at which a level pipe looks ``rho_d`` wide, m
+        (:func:`vs_lib.sim.scenarios.height_for_width`).
+    label : str, optional
+        Prefix of the legend entries (a run's name).
+    color : str, optional
+        Colour of the height line (default brown); the widths keep theirs
+        unless ``color`` is given, then they use it too (lighter).
+
+    Returns
+    -------
+    ndarray of 2 Axes
+        ``(height axis, width axis)``.
+    """
+    s = np.asarray(log.s, float)
+    if s.shape != np.shape(log.height) or s.shape != np.shape(log.rho_true):
+        raise ValueError("log.s, log.height and log.rho_true must have the same length")
+    if ax is None:
+        ax = _new_axes((9.0, 3.6))
+    if np.ndim(ax) == 1:
+        a_h, a_rho = _axes_sequence(ax, 2, "height, widths")
+    else:
+        a_h = ax
+        a_rho = a_h.twinx()
+    pre = f"{label}: " if label else ""
+    c_h = color or VMPC_COLORS["height"]
+    a_h.plot(s, log.height, color=c_h, linewidth=1.5, label=f"{pre}height above axis")
+    a_rho.plot(s, log.rho_true, color=color or VMPC_COLORS["rho"], linewidth=1.0, alpha=0.8 if color else 1.0,
+               linestyle="-." if color else "-", label=rf"{pre}$\rho$ (centre row)")
+    a_rho.plot(s, log.rho_f_true, color=color or VMPC_COLORS["rho_f"], linewidth=0.6, alpha=0.6,
+               linestyle=":" if color else "-", label=rf"{pre}$\rho_f$ (front row)")
+    if height_d is not None:
+        a_h.axhline(float(height_d), color=VMPC_COLORS["height"], linestyle="--", linewidth=0.9,
+                    label=f"$h_d$ = {float(height_d):.2f} m")
+    if rho_d is not None:
+        a_rho.axhline(float(rho_d), color=VMPC_COLORS["rho"], linestyle="--", linewidth=0.9,
+                      label=rf"$\rho_d$ = {float(rho_d):g} px")
+    if not any(ln.get_gid() == "joint" for ln in a_h.get_lines()):   # joints and labels once per Axes
+        joints = np.asarray(pipeline.joints, float)
+        for sj in joints[1:-1]:
+            a_h.axvline(sj, color=VMPC_COLORS["joint"], linewidth=0.8, gid="joint")
+        for k, seg in enumerate(pipeline.segments):
+            mid = 0.5 * (joints[k] + joints[k + 1])
+            text = f"{seg.slope_deg:+g}°" if seg.slope_deg else "level"
+            a_h.text(mid, 0.97, text, transform=a_h.get_xaxis_transform(), ha="center", va="top", fontsize=8,
+                     color="0.3")
+        a_h.set_xlim(0.0, pipeline.length)
+        a_h.set_xlabel("arc length s (m)")
+        a_h.set_ylabel("height above axis (m)", color=VMPC_COLORS["height"])
+        a_rho.set_ylabel("apparent width (px)", color=VMPC_COLORS["rho"])
+        a_h.grid(True, linewidth=0.3)
+        a_h.set_title(f"{pipeline.name or 'pipeline'}: height over the pipe and apparent width", fontsize=10)
+    h1, l1 = a_h.get_legend_handles_labels()
+    h2, l2 = a_rho.get_legend_handles_labels()
+    a_h.legend(h1 + h2, l1 + l2, loc="lower left", fontsize=7, ncol=3)
+    return np.asarray([a_h, a_rho])

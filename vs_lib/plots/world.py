@@ -1,0 +1,240 @@
+"""Figures of the world: the pipeline track in 3D, seen from above, and its height profile.
+
+matplotlib only; nothing in the core imports this module. Each function draws
+into the given Axes (or a new figure through pyplot) and returns the Axes; an
+optional vehicle ``path`` (K, 3), m in W, is overlaid.
+
+Conventions: world frame W with z up; heights in m; the profile is drawn
+against the arc length ``s`` of the pipe axis.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Colours used for the world views, defined once.
+COLORS = {
+    "pipe": "#9e9e9e",
+    "pipe_edge": "#4d4d4d",
+    "axis": "#1f4e9c",
+    "ground": "#c8b48a",
+    "inspected": "#2ca02c",
+    "joint": "#7f7f7f",
+    "path": "#d62728",
+}
+
+#: Spacing of the cross-sections of the 3D tube, m of arc (at least 8 along the pipe).
+TUBE_STEP = 0.5
+
+
+def _path(path) -> np.ndarray | None:
+    if path is None:
+        return None
+    a = np.asarray(path, dtype=float)
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"path must be vehicle positions of shape (K, 3) in m, got {a.shape}")
+    return a
+
+
+def _horizontal_normals(pipeline) -> np.ndarray:
+    """Unit horizontal normals (K, 2) to the left of the axis."""
+    t = pipeline.tangents[:, :2]
+    n = np.stack([-t[:, 1], t[:, 0]], axis=1)
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def _segment_labels(pipeline, what: str):
+    """Arc length of each segment's middle (n_seg,) and a short label: its number and turn or slope."""
+    mids = 0.5 * (pipeline.joints[:-1] + pipeline.joints[1:])
+    labels = []
+    for k, seg in enumerate(pipeline.segments, start=1):
+        value = seg.turn_deg if what == "turn" else seg.slope_deg
+        labels.append(f"{k}: {value:+g}°" if value else f"{k}")
+    return mids, labels
+
+
+def path_arc_length(pipeline, path) -> np.ndarray:
+    """Arc length (K,) m of the axis point under each path point (horizontally nearest, tracked with ``s_hint``)."""
+    path = _path(path)
+    s = np.empty(len(path))
+    hint = None
+    for k, p in enumerate(path):
+        s[k] = pipeline.nearest_xy(p, s_hint=hint)[0]
+        hint = s[k]
+    return s
+
+
+def plot_track_top(pipeline, ax=None, path=None):
+    """Top view of the track: the pipe's footprint, its axis, segments and the inspected part.
+
+    Parameters
+    ----------
+    pipeline : vs_lib.world.pipeline.Pipeline
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw into; by default a new figure.
+    path : array_like (K, 3), optional
+        Vehicle positions to overlay, m in W.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    path = _path(path)                  # validate before creating a figure
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots(figsize=(7.0, 5.0), layout="constrained")
+    P = pipeline.points
+    n = _horizontal_normals(pipeline)
+    R = 0.5 * pipeline.D
+    left, right = P[:, :2] + R * n, P[:, :2] - R * n
+    outline = np.vstack([left, right[::-1]])
+    ax.fill(outline[:, 0], outline[:, 1], facecolor=COLORS["pipe"], edgecolor=COLORS["pipe_edge"],
+            linewidth=0.8, label=f"pipe (D = {pipeline.D:g} m)")
+    a, b = pipeline.inspected
+    ins = (pipeline.s >= a) & (pipeline.s <= b)
+    if not np.all(ins):
+        ax.plot(P[ins, 0], P[ins, 1], color=COLORS["inspected"], linewidth=3.0, alpha=0.6,
+                label=f"inspected ({pipeline.inspected_length:g} m)")
+    ax.plot(P[:, 0], P[:, 1], color=COLORS["axis"], linewidth=1.0, linestyle="--", label="axis")
+    # Segment joints and labels.
+    J = pipeline.point_at(pipeline.joints)
+    nj = np.array([n[min(int(round(s / pipeline.sample_spacing)), len(n) - 1)] for s in pipeline.joints])
+    for q, m in zip(J, nj):
+        e0, e1 = q[:2] + 1.6 * R * m, q[:2] - 1.6 * R * m
+        ax.plot([e0[0], e1[0]], [e0[1], e1[1]], color=COLORS["joint"], linewidth=1.0)
+    mids, labels = _segment_labels(pipeline, "turn")
+    off = 2.5 * R + 0.02 * pipeline.length
+    spots = []
+    for s, text, seg in zip(mids, labels, pipeline.segments):
+        q = pipeline.point_at(s)
+        m = n[min(int(round(s / pipeline.sample_spacing)), len(n) - 1)]
+        side = -1.0 if seg.turn_deg > 0 else 1.0          # outside of the curve
+        spots.append(q[:2] + side * off * m)
+        ax.annotate(text, spots[-1], ha="center", va="center", fontsize=8)
+    ax.update_datalim(np.array(spots))
+    # Start and direction.
+    t0 = pipeline.tangents[0, :2]
+    ax.annotate("", xy=P[0, :2] + 0.06 * pipeline.length * t0, xytext=P[0, :2],
+                arrowprops=dict(arrowstyle="->", color="black"))
+    ax.plot(P[0, 0], P[0, 1], "ko", markersize=4, label="start")
+    if path is not None:
+        ax.plot(path[:, 0], path[:, 1], color=COLORS["path"], linewidth=1.2, label="vehicle")
+    # Equal scale; a nearly straight track still gets some room across it.
+    lo, hi = outline.min(axis=0), outline.max(axis=0)
+    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    half = np.maximum(half, 0.35 * half.max())
+    ax.update_datalim(np.array([centre - half, centre + half]))
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("x_W (m)")
+    ax.set_ylabel("y_W (m)")
+    ax.set_title(f"{pipeline.name or 'pipeline'}: top view ({pipeline.length:g} m; segment: turn)")
+    ax.grid(True, linewidth=0.3)
+    ax.legend(loc="best", fontsize=8)
+    return ax
+
+
+def plot_profile(pipeline, ax=None, path=None):
+    """Height profile along the pipe: ground, pipe body, axis (and the vehicle's height).
+
+    Parameters
+    ----------
+    pipeline : vs_lib.world.pipeline.Pipeline
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw into; by default a new figure.
+    path : array_like (K, 3), optional
+        Vehicle positions, m in W; drawn at the arc length of the axis point
+        under them (:meth:`Pipeline.nearest_xy`).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    path = _path(path)                  # validate before creating a figure
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots(figsize=(7.0, 3.2), layout="constrained")
+    s, z = pipeline.s, pipeline.points[:, 2]
+    R = 0.5 * pipeline.D
+    ground = z - R
+    bottom = min(ground.min(), 0.0) - 0.5 * pipeline.D
+    ax.fill_between(s, bottom, ground, color=COLORS["ground"], alpha=0.6, linewidth=0, label="terrain")
+    ax.fill_between(s, ground, z + R, color=COLORS["pipe"], linewidth=0, label="pipe")
+    ax.plot(s, z, color=COLORS["axis"], linewidth=1.0, linestyle="--", label="axis")
+    for sj in pipeline.joints:
+        ax.axvline(sj, color=COLORS["joint"], linewidth=0.6, linestyle=":")
+    a, b = pipeline.inspected
+    if (a, b) != (0.0, pipeline.length):
+        ax.axvspan(a, b, color=COLORS["inspected"], alpha=0.08, label="inspected")
+    mids, labels = _segment_labels(pipeline, "slope")
+    for sm, text in zip(mids, labels):          # segment number and slope, near the bottom edge
+        ax.text(sm, 0.03, text, ha="center", va="bottom", fontsize=8, transform=ax.get_xaxis_transform())
+    if path is not None:
+        ax.plot(path_arc_length(pipeline, path), path[:, 2], color=COLORS["path"], linewidth=1.2,
+                label="vehicle")
+    ax.set_xlim(0.0, pipeline.length)
+    ax.set_xlabel("arc length s (m)")
+    ax.set_ylabel("z_W (m)")
+    ax.set_title(f"{pipeline.name or 'pipeline'}: profile (segment: slope)")
+    ax.grid(True, linewidth=0.3)
+    ax.legend(loc="upper right", fontsize=8, ncol=5)
+    return ax
+
+
+def plot_track_3d(pipeline, ax=None, path=None):
+    """3D view: the pipe as a tube on a strip of terrain (z exaggerated as needed to be seen).
+
+    Parameters
+    ----------
+    pipeline : vs_lib.world.pipeline.Pipeline
+    ax : mpl_toolkits.mplot3d.axes3d.Axes3D, optional
+        3D Axes to draw into; by default a new figure.
+    path : array_like (K, 3), optional
+        Vehicle positions to overlay, m in W.
+
+    Returns
+    -------
+    mpl_toolkits.mplot3d.axes3d.Axes3D
+    """
+    path = _path(path)                  # validate before creating a figure
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        fig = plt.figure(figsize=(7.5, 5.5), layout="constrained")
+        ax = fig.add_subplot(projection="3d")
+    R = 0.5 * pipeline.D
+    step = min(TUBE_STEP, pipeline.length / 8)
+    s = np.linspace(0.0, pipeline.length, max(9, int(np.ceil(pipeline.length / step)) + 1))
+    c = pipeline.point_at(s)
+    t = pipeline.tangent_at(s)
+    # Frame around the axis: horizontal normal n and b = t x n.
+    n = np.stack([-t[:, 1], t[:, 0], np.zeros(len(s))], axis=1)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    b = np.cross(t, n)
+    phi = np.linspace(0.0, 2 * np.pi, 17)
+    ring = (c[:, None, :] + R * np.cos(phi)[None, :, None] * n[:, None, :]
+            + R * np.sin(phi)[None, :, None] * b[:, None, :])
+    ax.plot_surface(ring[..., 0], ring[..., 1], ring[..., 2], color=COLORS["pipe"], alpha=0.8,
+                    linewidth=0, shade=True)
+    # Terrain strip, flat across the pipe at axis height - D/2.
+    w = max(3 * pipeline.D, 0.05 * pipeline.length)
+    g = c.copy()
+    g[:, 2] -= R
+    strip = np.stack([g - w * n, g + w * n], axis=1)
+    ax.plot_surface(strip[..., 0], strip[..., 1], strip[..., 2], color=COLORS["ground"], alpha=0.5, linewidth=0)
+    ax.plot(c[:, 0], c[:, 1], c[:, 2] + R, color=COLORS["axis"], linewidth=0.8, label="pipe top line")
+    if path is not None:
+        ax.plot(path[:, 0], path[:, 1], path[:, 2], color=COLORS["path"], linewidth=1.2, label="vehicle")
+    pts = [c, strip.reshape(-1, 3)] + ([path] if path is not None else [])
+    allp = np.vstack(pts)
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    span = np.maximum(hi - lo, 1e-9)
+    # Equal x-y scale; z stretched to at least a fifth of the horizontal span.
+    horiz = max(span[0], span[1])
+    ax.set_box_aspect((span[0], span[1], max(span[2], 0.2 * horiz)))
+    ax.set_xlabel("x_W (m)")
+    ax.set_ylabel("y_W (m)")
+    ax.set_zlabel("z_W (m)")
+    ax.set_title(f"{pipeline.name or 'pipeline'}: 3D")
+    return ax

@@ -1,0 +1,274 @@
+"""The closed-loop runner: plant, wind, sensors and a controller on a multi-rate schedule.
+
+``run(scenario, controller, seed)`` flies one mission and returns a
+:class:`Result` with a :class:`Log` of arrays and a ``metrics`` dict.
+
+Schedule (all rates from the scenario):
+
+* physics at ``scenario.physics_hz`` (>= 500 Hz): wind and the plant's rate
+  loop, motors and rigid body (:class:`vs_lib.vehicle.plant.Quadrotor`);
+* camera captures at ``camera_sensor.rate_hz`` on the physics grid (a frame
+  shows the pipe as it is at that physics step), delivered after the latency.
+  With ``scenario.vision_mode == "silhouette"`` the detection is the exact
+  silhouette on the feature rows (:func:`vs_lib.sensing.silhouette.observe_pipeline`);
+  with ``"image"`` the camera image is rendered (:func:`vs_lib.sensing.renderer.render`)
+  and the detector reads it (:func:`vs_lib.sensing.detector.detect`); an unreliable
+  detection delivers nothing (its event is "not visible"). The camera
+  sensor's own noise, dropouts and outliers apply on top in both modes;
+* state measurements and the controller at ``state_sensor.rate_hz`` (the
+  "tick"). The controller gets the newest frame that has arrived since the
+  previous tick, or ``None``; its command is held over the physics steps of
+  the tick;
+* a velocity command goes through the PX4-like velocity autopilot on the
+  physics grid at about ``autopilot.rate_hz``, on the true state (it stands
+  for PX4's loop on its own onboard estimate).
+
+A controller is any object with ``reset(scenario)`` and
+``update(t, state_meas, image_meas_or_None) -> CtbrCommand | VelocityCommand``;
+it may also offer ``diagnostics() -> dict[str, float]`` (logged every tick,
+e.g. ``solve_ms``, estimates) and ``events() -> dict[str, int]`` (counters).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import numpy as np
+from vs_lib.vehicle.commands import CtbrCommand, VelocityCommand
+from vs_lib.sim.completion import OFF_PIPE, OffPipeClock
+from vs_lib.vehicle.plant import Quadrotor
+from vs_lib.vehicle.autopilot import VelocityAutopilot
+from vs_lib.sensing.sensors import (CameraSensor, StateSensor)
+from vs_lib.sensing.silhouette import FULL, observe_pipeline
+from vs_lib.sim.log import _STATUS_CODE, CRASH, LOST, LEFT_PIPE, TIMEOUT, BAD_COMMAND, Log, Result
+from vs_lib.sim.metrics import compute_metrics
+
+
+def _resolve_controller(controller):
+    if isinstance(controller, str):
+        from vs_lib import controllers
+        return controllers.make(controller)
+    for attr in ("reset", "update"):
+        if not callable(getattr(controller, attr, None)):
+            raise ValueError(f"controller must be a name or an object with reset(scenario) and "
+                             f"update(t, state_meas, image_meas); {type(controller).__name__} has no {attr}()")
+    return controller
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def initial_pose(scenario):
+    """Start position (3,) and attitude ``psi`` (3,) of a scenario: above the pipe at ``start_s``."""
+    pipe = scenario.pipeline
+    s0 = scenario.start_s
+    q = pipe.point_at(s0)
+    heading = pipe.heading_at(s0)
+    left = np.array([-math.sin(heading), math.cos(heading), 0.0])
+    p = q + np.array([0.0, 0.0, scenario.start_height]) + scenario.start_lateral * left
+    psi = np.array([0.0, 0.0, _wrap(heading + scenario.start_yaw_offset)])
+    return p, psi
+
+
+def run(scenario, controller, seed: int = 0, progress=None) -> Result:
+    """Fly one mission; see the module docstring for the schedule.
+
+    Parameters
+    ----------
+    scenario : vs_lib.sim.scenarios.Scenario
+    controller : str or controller object
+        A name known to :func:`vs_lib.controllers.make` or an object with
+        ``reset`` and ``update``.
+    seed : int
+        Seeds every random draw of the mission (wind, sensor noise, frame losses).
+    progress : callable, optional
+        ``progress(t, t_max)`` is called about once per simulated second (and
+        at the end), e.g. to move a progress bar; it must not raise.
+
+    Returns
+    -------
+    Result
+    """
+    if progress is not None and not callable(progress):
+        raise ValueError(f"progress must be None or a callable progress(t, t_max), got {type(progress).__name__}")
+    ctrl = _resolve_controller(controller)
+    ctrl_name = controller if isinstance(controller, str) else getattr(ctrl, "name", type(ctrl).__name__)
+    seq = np.random.SeedSequence(int(seed))
+    # children 0-3 as before image mode existed (same streams), 4-5 for the renderer and the detector
+    rng_wind, rng_state, rng_cam, rng_ctrl, rng_render, rng_detect = (np.random.default_rng(s)
+                                                                       for s in seq.spawn(6))
+
+    sc = scenario
+    pipe = sc.pipeline
+    wind = sc.wind.build()
+    wind.reset(rng_wind)
+    quad = Quadrotor(sc.vehicle, physics_hz=sc.physics_hz)
+    p0, psi0 = initial_pose(sc)
+    quad.reset(p=p0, v=np.zeros(3), psi=psi0, omega=np.zeros(3))
+    autopilot = VelocityAutopilot(sc.vehicle, sc.autopilot)
+    autopilot.reset()
+    state_params, camera_params = sc.sensor_params()      # the sensors with the added noise
+    state_sensor = StateSensor(state_params)
+    state_sensor.reset(rng_state)
+    cam_sensor = CameraSensor(camera_params, sc.camera, pipe.D)
+    cam_sensor.reset(rng_cam)
+    if hasattr(ctrl, "seed"):
+        ctrl.seed(rng_ctrl)
+    ctrl.reset(sc)
+
+    a_all, b_all = pipe.pieces()
+    s_pieces = np.concatenate([[0.0], np.cumsum(np.linalg.norm(b_all - a_all, axis=1))])[:-1]
+    # Pieces that can be in view: the footprint of an 86 deg camera at the flying height
+    # reaches about 1.2 h along the pipe; 1.5 h + 1 m either way leaves a margin for tilt.
+    window_back = window_ahead = 1.0 + 1.5 * sc.start_height
+
+    def view_at(p, R, s):
+        lo = np.searchsorted(s_pieces, s - window_back)
+        hi = np.searchsorted(s_pieces, s + window_ahead)
+        lo, hi = max(0, lo - 1), max(hi, lo + 1)
+        return observe_pipeline(sc.camera, p, R, a_all[lo:hi], b_all[lo:hi], pipe.D, sc.rows)
+
+    if sc.vision_mode == "image":
+        from vs_lib.sensing.detector import DetectorParams, detect
+        from vs_lib.sensing.renderer import RenderParams, render
+        render_params = sc.render if sc.render is not None else RenderParams.clean()
+        detector_params = sc.detector if sc.detector is not None else DetectorParams()
+
+    def camera_view(t_cap, p, R, s, exact=None):
+        """What the camera's detection sees: the exact silhouette, or the detector on a rendered image."""
+        if sc.vision_mode != "image":
+            return exact if exact is not None else view_at(p, R, s)
+        img = render(sc.camera, p, R, pipe, min(max(s, 0.0), pipe.length), render_params, rng_render, t_cap)
+        return detect(img, sc.camera, sc.rows, pipe.D, detector_params, rng_detect).view
+
+    dt_tick = 1.0 / sc.state_sensor.rate_hz
+    n_sub = int(round(sc.physics_hz * dt_tick))
+    dt_phys = 1.0 / sc.physics_hz
+    # The velocity autopilot runs on the physics grid at (about) its own rate, on the
+    # true state: it stands for PX4's loop on its onboard estimate.
+    n_ap = max(1, int(round(sc.physics_hz / sc.autopilot.rate_hz)))
+    n_ticks = int(math.ceil(sc.t_max / dt_tick)) + 1
+    log = Log.allocate(n_ticks)
+    frames_t, frames_ev = [], []
+    cam_period = 1.0 / sc.camera_sensor.rate_hz
+    next_capture = 0.0
+    s_hint = sc.start_s
+    s_goal = pipe.length - sc.end_margin
+    lost_since = None
+    off_pipe = OffPipeClock(0.5 * pipe.D, sc.max_off_pipe_s, dt_tick)
+    failure = None
+    success = False
+    diag_keys = None
+    c_cmd, w_cmd = sc.vehicle.mass * 9.81, np.zeros(3)   # until the first autopilot call
+    wall0 = time.perf_counter()
+    t = 0.0
+    k = 0
+    phys_step = 0
+    ticks_per_report = max(1, int(round(sc.state_sensor.rate_hz)))
+    for k in range(n_ticks):
+        t = phys_step * dt_phys
+        if progress is not None and k % ticks_per_report == 0:
+            progress(t, sc.t_max)
+        p, v, R, omega, psi = quad.p, quad.v, quad.R, quad.omega, quad.psi
+        s, q_axis, tangent, _dist = pipe.nearest(p, s_hint)
+        s_hint = s
+        view = view_at(p, R, s)
+        # ---- log the truth
+        log.t[k] = t
+        log.p[k], log.v[k], log.psi[k], log.omega[k] = p, v, psi, omega
+        log.view_status[k] = _STATUS_CODE[view.status]
+        if view.status == FULL:
+            log.chi_true[k] = view.chi
+            log.rho_true[k], log.rho_f_true[k] = view.rho, view.rho_f
+        log.s[k] = s
+        rel = p - q_axis
+        th = math.atan2(tangent[1], tangent[0])
+        log.lateral[k] = -math.sin(th) * rel[0] + math.cos(th) * rel[1]
+        log.height[k] = rel[2]
+        # ---- end of mission?
+        reason = pipe.collision(p)
+        if reason is not None:
+            failure = f"{CRASH} ({reason})"
+            break
+        if abs(log.lateral[k]) > sc.max_lateral_m:
+            failure = LEFT_PIPE
+            break
+        if off_pipe.tick(log.lateral[k]):
+            failure = OFF_PIPE
+            break
+        if view.status == FULL:
+            lost_since = None
+        elif lost_since is None:
+            lost_since = t
+        elif t - lost_since > sc.lost_timeout_s:
+            failure = LOST
+            break
+        if s >= s_goal:
+            success = True
+            break
+        if k == n_ticks - 1:
+            failure = TIMEOUT
+            break
+        # ---- sensing and control
+        meas = state_sensor.measure(t, p, v, psi, omega)
+        if t >= next_capture - 1e-9:       # a frame captured on the tick itself can arrive at once
+            frames_t.append(t)
+            frames_ev.append(cam_sensor.capture(t, camera_view(t, p, R, s, view)))
+            next_capture += cam_period
+        img = cam_sensor.deliver(t)
+        if img is not None:
+            log.img_arrived[k] = True
+            log.img_chi[k] = img.chi
+            log.img_reliable[k] = img.reliable
+        cmd = ctrl.update(t, meas, img)
+        if isinstance(cmd, VelocityCommand):
+            if not cmd.is_finite():
+                failure = BAD_COMMAND
+                break
+            log.cmd_v[k], log.cmd_yaw_rate[k] = cmd.v, cmd.yaw_rate
+        elif isinstance(cmd, CtbrCommand):
+            if not cmd.is_finite():
+                failure = BAD_COMMAND
+                break
+            c_cmd, w_cmd = cmd.c, cmd.omega
+        else:
+            raise TypeError(f"controller {ctrl_name!r} returned {type(cmd).__name__}, "
+                            "expected CtbrCommand or VelocityCommand")
+        if hasattr(ctrl, "diagnostics"):
+            dg = ctrl.diagnostics()
+            if diag_keys is None:
+                diag_keys = list(dg)
+                log.diagnostics = {key: np.full(n_ticks, np.nan) for key in diag_keys}
+            for key in diag_keys:
+                log.diagnostics[key][k] = dg.get(key, np.nan)
+        # ---- physics until the next tick
+        vel_cmd = cmd if isinstance(cmd, VelocityCommand) else None
+        for i_sub in range(n_sub):
+            tp = phys_step * dt_phys
+            if vel_cmd is not None and phys_step % n_ap == 0:
+                qp, qv, qR, qw = quad.state_floats()
+                c_cmd, w_cmd = autopilot.command(vel_cmd.v, vel_cmd.yaw_rate, p=qp, v=qv, R=np.array(qR),
+                                                 omega=qw, dt=n_ap * dt_phys)
+            if i_sub > 0 and tp >= next_capture - 1e-9:
+                pp, RR = quad.p, quad.R
+                ev = cam_sensor.capture(tp, camera_view(tp, pp, RR, s))
+                frames_t.append(tp)
+                frames_ev.append(ev)
+                next_capture += cam_period
+            w = wind.velocity(tp, quad.p)
+            log.wind[k] = w
+            quad.step(c_cmd, w_cmd, w)
+            phys_step += 1
+        log.cmd_c[k], log.cmd_omega[k] = c_cmd, w_cmd
+    wall = time.perf_counter() - wall0
+    if progress is not None:
+        progress(sc.t_max, sc.t_max)
+    n = k + 1
+    log = log.truncate(n)
+    log.frames_t = np.array(frames_t)
+    log.frames_event = np.array(frames_ev, dtype=np.int8)
+    metrics = compute_metrics(log, sc, success, failure, wall)
+    if hasattr(ctrl, "events"):
+        metrics.update({f"ctrl_{key}": val for key, val in ctrl.events().items()})
+    return Result(scenario=sc.name, controller=ctrl_name, seed=int(seed), log=log, metrics=metrics)

@@ -1,0 +1,264 @@
+"""The PX4-like velocity autopilot: a velocity command to collective thrust and body rates, on the measured state."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numpy as np
+from vs_lib.model.unified import GRAVITY
+from vs_lib.vehicle.plant import _wrap_pi
+from vs_lib.vehicle.params import _check_scalar, _check_vec3, _floats3, QuadrotorParams
+
+
+# --------------------------------------------------------------------------- velocity autopilot
+@dataclasses.dataclass(frozen=True)
+class VelocityAutopilotParams:
+    """Gains and limits of the PX4-like velocity autopilot.
+
+    Defaults are the PX4 (v1.13-v1.15) parameter defaults where PX4 has the
+    same quantity, as listed in ``mc_pos_control_params.c`` /
+    ``mc_att_control_params.c``.
+
+    Attributes
+    ----------
+    rate_hz : float
+        Rate at which :meth:`VelocityAutopilot.command` is called, Hz (> 0);
+        the integrators and the yaw setpoint use ``dt = 1 / rate_hz``.
+        Default 250 Hz (PX4's attitude-controller rate).
+    vel_kp_xy, vel_ki_xy : float
+        Horizontal velocity PI: 1/s (> 0) and 1/s^2 (>= 0). PX4
+        MPC_XY_VEL_P_ACC = 1.8, MPC_XY_VEL_I_ACC = 0.4 (MPC_XY_VEL_D_ACC is
+        not modelled).
+    vel_kp_z, vel_ki_z : float
+        Vertical velocity PI: 1/s (> 0), 1/s^2 (>= 0). PX4 MPC_Z_VEL_P_ACC =
+        4.0, MPC_Z_VEL_I_ACC = 2.0.
+    vel_integral_limit_xy, vel_integral_limit_z : float
+        Clamp of the integrator outputs, m/s^2 (>= 0): horizontal norm and
+        vertical magnitude. Invented: 3 m/s^2 each, enough to absorb a 30 %
+        thrust-mapping error or a 3 m/s wind on the Iris.
+    max_acc_xy : float
+        Bound on the horizontal acceleration demand (norm), m/s^2 (> 0). PX4
+        MPC_ACC_HOR = 3.0 (which PX4 applies in its setpoint smoothing; here it
+        clamps the PI output).
+    max_acc_up, max_acc_down : float
+        Bounds on the vertical acceleration demand, m/s^2; up > 0, down in
+        (0, g) so the demanded thrust stays positive. PX4 MPC_ACC_UP_MAX = 4,
+        MPC_ACC_DOWN_MAX = 3.
+    max_tilt : float
+        Largest tilt of the demanded thrust from the vertical, rad, in
+        (0, pi/2). PX4 MPC_TILTMAX_AIR = 45 deg.
+    att_kp_rp : float
+        Tilt (roll/pitch) attitude P gain, 1/s (> 0). PX4 MC_ROLL_P =
+        MC_PITCH_P = 6.5.
+    att_kp_yaw : float
+        Yaw attitude P gain, 1/s (> 0). PX4 MC_YAW_P = 2.8.
+    max_rate : tuple of 3 float
+        Clip of the body-rate command (roll, pitch, yaw), rad/s (> 0). PX4
+        MC_ROLLRATE_MAX = MC_PITCHRATE_MAX = 220 deg/s, MC_YAWRATE_MAX =
+        200 deg/s.
+    yaw_mode : str
+        ``"integrate"`` (default, PX4 offboard yawspeed): a yaw setpoint is
+        integrated from the yaw-rate command and tracked with ``att_kp_yaw``,
+        with the yaw-rate command fed forward; it starts at the vehicle's yaw
+        on the first call after :meth:`VelocityAutopilot.reset`.
+        ``"rate"``: the yaw-rate command goes straight to the body z-rate
+        command (no heading hold).
+    """
+
+    rate_hz: float = 250.0
+    vel_kp_xy: float = 1.8
+    vel_ki_xy: float = 0.4
+    vel_kp_z: float = 4.0
+    vel_ki_z: float = 2.0
+    vel_integral_limit_xy: float = 3.0
+    vel_integral_limit_z: float = 3.0
+    max_acc_xy: float = 3.0
+    max_acc_up: float = 4.0
+    max_acc_down: float = 3.0
+    max_tilt: float = math.radians(45.0)
+    att_kp_rp: float = 6.5
+    att_kp_yaw: float = 2.8
+    max_rate: tuple = (math.radians(220.0), math.radians(220.0), math.radians(200.0))
+    yaw_mode: str = "integrate"
+
+    def __post_init__(self):
+        C = "VelocityAutopilotParams"
+        s = object.__setattr__
+        s(self, "rate_hz", _check_scalar(C, "rate_hz", self.rate_hz, lo=0.0, lo_open=True, unit="Hz"))
+        for name, unit in (("vel_kp_xy", "1/s"), ("vel_kp_z", "1/s"), ("att_kp_rp", "1/s"),
+                           ("att_kp_yaw", "1/s"), ("max_acc_xy", "m/s^2"), ("max_acc_up", "m/s^2")):
+            s(self, name, _check_scalar(C, name, getattr(self, name), lo=0.0, lo_open=True, unit=unit))
+        for name, unit in (("vel_ki_xy", "1/s^2"), ("vel_ki_z", "1/s^2"),
+                           ("vel_integral_limit_xy", "m/s^2"), ("vel_integral_limit_z", "m/s^2")):
+            s(self, name, _check_scalar(C, name, getattr(self, name), lo=0.0, unit=unit))
+        s(self, "max_acc_down", _check_scalar(C, "max_acc_down", self.max_acc_down, lo=0.0, lo_open=True,
+                                              hi=GRAVITY, hi_open=True, unit="m/s^2"))
+        s(self, "max_tilt", _check_scalar(C, "max_tilt", self.max_tilt, lo=0.0, lo_open=True,
+                                          hi=math.pi / 2, hi_open=True, unit="rad"))
+        s(self, "max_rate", _check_vec3(C, "max_rate", self.max_rate, lo=0.0, lo_open=True, unit="rad/s"))
+        if self.yaw_mode not in ("integrate", "rate"):
+            raise ValueError(f"{C}.yaw_mode must be one of 'integrate', 'rate', got {self.yaw_mode!r}")
+
+
+class VelocityAutopilot:
+    """PX4-like velocity controller: world velocity + yaw rate -> collective thrust + body rates.
+
+    The interface the IBVS baselines of the paper command (Sec. V-A: "6-DOF
+    velocities ... sent to the PX4"). It runs at the controller rate
+    ``ap_params.rate_hz`` (call :meth:`command` once every ``1 / rate_hz``
+    s); its outputs are held by the caller and fed to
+    :meth:`Quadrotor.step` at the physics rate.
+
+    Parameters
+    ----------
+    quad_params : QuadrotorParams
+        The vehicle; only ``mass`` (gravity compensation) and the rotor thrust
+        limits (clip of the output) are used -- the autopilot does **not**
+        know ``thrust_map_gain``; its vertical integrator absorbs the error.
+    ap_params : VelocityAutopilotParams, optional
+        Gains and limits (defaults: PX4's).
+
+    Notes
+    -----
+    1. Velocity PI per axis (world frame), integrators clamped, output
+       limited (horizontal norm ``max_acc_xy``, vertical
+       ``[-max_acc_down, max_acc_up]``): acceleration demand ``a_d``.
+    2. Thrust vector ``f = m (a_d - g)`` with ``g = (0, 0, -9.81)``; tilt
+       limited to ``max_tilt`` by shrinking the horizontal part (vertical
+       has priority, as in PX4).
+    3. Collective thrust command ``c = f . b3`` (projection on the current
+       body z axis, as in geometric SE(3) control: no thrust is wasted in a
+       wrong direction while the attitude converges), clipped to
+       ``[0, 4 rotor_thrust_max]``.
+    4. Reduced-attitude (tilt-prioritised) P control: the body-frame
+       rotation vector that turns body z onto ``f / |f|`` (no yaw component)
+       times ``att_kp_rp`` gives the roll and pitch rate commands.
+    5. Yaw, decoupled: ``omega_z = att_kp_yaw wrap(alpha_sp - alpha) +
+       yaw_rate_cmd`` (``"integrate"``; ``alpha_sp`` integrated from the
+       yaw-rate command) or ``omega_z = yaw_rate_cmd`` (``"rate"``). The
+       feed-forward treats the yaw rate as the body z rate (exact when
+       level; the P term corrects the rest).
+    6. Body-rate command clipped to ``max_rate``.
+    """
+
+    def __init__(self, quad_params: QuadrotorParams, ap_params: VelocityAutopilotParams | None = None):
+        if not isinstance(quad_params, QuadrotorParams):
+            raise TypeError(f"quad_params must be a QuadrotorParams, got {type(quad_params).__name__}")
+        if ap_params is None:
+            ap_params = VelocityAutopilotParams()
+        if not isinstance(ap_params, VelocityAutopilotParams):
+            raise TypeError(f"ap_params must be a VelocityAutopilotParams, got {type(ap_params).__name__}")
+        self.quad_params = quad_params
+        self.params = ap_params
+        self.dt = 1.0 / ap_params.rate_hz
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero the velocity integrators and forget the yaw setpoint."""
+        self._ix = self._iy = self._iz = 0.0
+        self.yaw_sp = None
+
+    @property
+    def integrator(self) -> np.ndarray:
+        """Velocity-integrator outputs (3,), m/s^2 (world frame)."""
+        return np.array((self._ix, self._iy, self._iz))
+
+    def command(self, v_cmd_W, yaw_rate_cmd, p, v, R, omega, dt: float | None = None):
+        """One autopilot update.
+
+        Parameters
+        ----------
+        v_cmd_W : array_like (3,)
+            Commanded velocity in W, m/s.
+        yaw_rate_cmd : float
+            Commanded yaw rate, rad/s.
+        p : array_like (3,)
+            Position in W, m (unused: a velocity controller; kept for the
+            common state signature).
+        v : array_like (3,)
+            Velocity in W, m/s.
+        R : array_like (3, 3)
+            ``R_WB``.
+        omega : array_like (3,)
+            Body rates, rad/s (unused by this P attitude loop; kept for the
+            common state signature).
+        dt : float, optional
+            Time since the last call, s; default ``1 / rate_hz``.
+
+        Returns
+        -------
+        c_cmd : float
+            Collective thrust command, N.
+        omega_cmd : ndarray (3,)
+            Body-rate command, rad/s.
+        """
+        P = self.params
+        if dt is None:
+            dt = self.dt
+        m = self.quad_params.mass
+        vcx, vcy, vcz = _floats3(v_cmd_W)
+        vx, vy, vz = _floats3(v)
+        if type(R) is np.ndarray:
+            R = R.tolist()
+        (R00, R01, R02), (R10, R11, R12), (R20, R21, R22) = R
+
+        # 1. velocity PI -> acceleration demand
+        ex, ey, ez = vcx - vx, vcy - vy, vcz - vz
+        ix = self._ix + P.vel_ki_xy * ex * dt
+        iy = self._iy + P.vel_ki_xy * ey * dt
+        nrm = math.hypot(ix, iy)
+        if nrm > P.vel_integral_limit_xy:
+            ix *= P.vel_integral_limit_xy / nrm
+            iy *= P.vel_integral_limit_xy / nrm
+        iz = min(max(self._iz + P.vel_ki_z * ez * dt, -P.vel_integral_limit_z), P.vel_integral_limit_z)
+        self._ix, self._iy, self._iz = ix, iy, iz
+        ax = P.vel_kp_xy * ex + ix
+        ay = P.vel_kp_xy * ey + iy
+        az = min(max(P.vel_kp_z * ez + iz, -P.max_acc_down), P.max_acc_up)
+        nrm = math.hypot(ax, ay)
+        if nrm > P.max_acc_xy:
+            ax *= P.max_acc_xy / nrm
+            ay *= P.max_acc_xy / nrm
+
+        # 2. thrust vector, tilt limited with vertical priority
+        fx, fy, fz = m * ax, m * ay, m * (az + GRAVITY)
+        fxy = math.hypot(fx, fy)
+        fxy_max = fz * math.tan(P.max_tilt)
+        if fxy > fxy_max:
+            fx *= fxy_max / fxy
+            fy *= fxy_max / fxy
+
+        # 3. collective = projection on the current body z
+        c = fx * R02 + fy * R12 + fz * R22
+        c = min(max(c, 0.0), 4.0 * self.quad_params.rotor_thrust_max)
+
+        # 4. reduced attitude: rotate body z onto f / |f|
+        fn = math.sqrt(fx * fx + fy * fy + fz * fz)
+        bx = (R00 * fx + R10 * fy + R20 * fz) / fn     # desired thrust axis in B
+        by = (R01 * fx + R11 * fy + R21 * fz) / fn
+        bz = (R02 * fx + R12 * fy + R22 * fz) / fn
+        sin_t = math.hypot(bx, by)                       # |e_z x b|
+        if sin_t > 1e-12:
+            k = math.atan2(sin_t, bz) / sin_t
+            wx_c = P.att_kp_rp * (-by) * k
+            wy_c = P.att_kp_rp * bx * k
+        else:
+            wx_c = wy_c = 0.0
+
+        # 5. yaw
+        yaw_rate_cmd = float(yaw_rate_cmd)
+        if P.yaw_mode == "integrate":
+            yaw = math.atan2(R10, R00)
+            if self.yaw_sp is None:
+                self.yaw_sp = yaw
+            self.yaw_sp = _wrap_pi(self.yaw_sp + yaw_rate_cmd * dt)
+            wz_c = P.att_kp_yaw * _wrap_pi(self.yaw_sp - yaw) + yaw_rate_cmd
+        else:
+            wz_c = yaw_rate_cmd
+
+        # 6. clip
+        mx, my, mz = P.max_rate
+        wx_c = min(max(wx_c, -mx), mx)
+        wy_c = min(max(wy_c, -my), my)
+        wz_c = min(max(wz_c, -mz), mz)
+        return c, np.array((wx_c, wy_c, wz_c))

@@ -1,0 +1,361 @@
+"""The rigid-body quadrotor plant: rate loop, first-order motors, rotor drag, RK4 on the physics grid."""
+
+from __future__ import annotations
+
+import math
+import numpy as np
+from vs_lib.model.geometry import euler_from_rotation
+from vs_lib.model.unified import GRAVITY
+from vs_lib.vehicle.mixer import _mix
+from vs_lib.vehicle.params import _check_scalar, QuadrotorParams
+
+
+def _wrap_pi(a: float) -> float:
+    """Angle wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _quat_from_euler(phi: float, beta: float, alpha: float):
+    """Unit quaternion (w, x, y, z) of ``R_WB = Rz(alpha) Ry(beta) Rx(phi)``."""
+    cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
+    cp, sp = math.cos(0.5 * beta), math.sin(0.5 * beta)
+    cy, sy = math.cos(0.5 * alpha), math.sin(0.5 * alpha)
+    return (cy * cp * cr + sy * sp * sr,
+            cy * cp * sr - sy * sp * cr,
+            cy * sp * cr + sy * cp * sr,
+            sy * cp * cr - cy * sp * sr)
+
+
+def _rot_from_quat(qw, qx, qy, qz):
+    """Rotation matrix of a unit quaternion as a nested tuple (row-major)."""
+    xx, yy, zz = qx * qx, qy * qy, qz * qz
+    xy, xz, yz = qx * qy, qx * qz, qy * qz
+    wx, wy, wz = qw * qx, qw * qy, qw * qz
+    return ((1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy)),
+            (2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx)),
+            (2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy)))
+
+
+# --------------------------------------------------------------------------- plant
+class Quadrotor:
+    """Quadrotor plant: rate loop, mixer, motor lag, rigid-body dynamics.
+
+    Parameters
+    ----------
+    params : QuadrotorParams
+        Vehicle.
+    physics_hz : float
+        Physics (and rate-loop) rate, Hz (> 0, and fast enough that
+        ``max(rate_kp) / physics_hz <= 0.5`` for the explicit rate loop).
+
+    Notes
+    -----
+    **State.** Position ``p`` (W, m), velocity ``v`` (W, m/s), attitude as a
+    unit quaternion ``q = (w, x, y, z)`` of ``R_WB`` (internally: it is
+    cheaper to propagate and to renormalise than a matrix; :attr:`R` and
+    :attr:`psi` are computed from it), body rates ``omega`` (B, rad/s), the
+    four rotor thrusts (N) and the rate-loop integrator (3, rad/s^2), plus
+    the previous rate for the derivative term. Everything is held in plain
+    Python floats: one step costs a few microseconds in CPython, where small
+    numpy operations would cost ten times more.
+
+    **One step** of ``dt = 1 / physics_hz`` with the command held constant:
+
+    1. Rate loop: ``omega_cmd`` clipped to ``+-max_body_rate``; PID on the
+       rate error (integrator clamped to ``+-rate_integral_limit``,
+       derivative on the measured rate by a backward difference) gives an
+       angular acceleration demand; times the inertia, the torque demand.
+    2. Collective: ``F = thrust_map_gain * c_cmd`` (the plant's mismatch).
+    3. Mixer (X, :func:`mix`), with saturation priority roll/pitch >
+       collective > yaw, like PX4's allocator without airmode: roll/pitch
+       torque is kept if it fits in the thrust range (else scaled down,
+       direction kept); the collective is lowered if needed to make room at
+       the top, but never raised (so zero collective leaves no roll/pitch
+       authority); yaw torque is clipped to what remains. Every rotor demand
+       then lies in ``[rotor_thrust_min, rotor_thrust_max]``.
+    4. Motor lag, exact for a held demand: ``T <- T_d + (T - T_d) e^{-dt/tau}``.
+       The wrench uses the *mean* thrust over the step,
+       ``T_d + (T - T_d) (tau/dt)(1 - e^{-dt/tau})``.
+    5. Forces and moments: thrust along body z; rotor drag
+       ``-diag(k) R^T (v - v_wind)`` in B; gravity; moments from the thrust
+       differences and ``yaw_moment_coeff``; gyroscopic ``omega x J omega``.
+    6. Integration, semi-implicit on the group: ``omega`` first (explicit
+       Euler on ``J omega_dot = M - omega x J omega``), then
+       ``q <- q exp(dt (omega_k + omega_{k+1}) / 2)`` (exact quaternion
+       exponential, renormalised every step), then ``v`` with the thrust
+       direction averaged between the old and new attitude (drag on the old
+       one), then ``p`` by the trapezoid of the old and new velocity, which
+       is exact for constant acceleration (free fall). Global error is
+       O(dt) in the rates and O(dt^2) in the translational kinematics.
+       Against RotorPy's RK45 (``tests/test_rotorpy_agreement.py``) the
+       integration error is below 0.1 mm over a 3 s manoeuvre at 500 Hz;
+       the ~1 cm that remain there come from RotorPy lagging the rotor
+       speed rather than the thrust.
+
+    ``step`` does not validate its inputs (speed); non-finite commands
+    propagate as NaN into the state.
+    """
+
+    __slots__ = ("params", "physics_hz", "dt", "n_steps",
+                 "_px", "_py", "_pz", "_vx", "_vy", "_vz", "_qw", "_qx", "_qy", "_qz",
+                 "_wx", "_wy", "_wz", "_T1", "_T2", "_T3", "_T4", "_ix", "_iy", "_iz",
+                 "_wpx", "_wpy", "_wpz", "_k")
+
+    def __init__(self, params: QuadrotorParams, physics_hz: float = 500.0):
+        if not isinstance(params, QuadrotorParams):
+            raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}")
+        hz = _check_scalar("Quadrotor", "physics_hz", physics_hz, lo=0.0, lo_open=True, unit="Hz")
+        kp_max = max(params.rate_kp)
+        if kp_max / hz > 0.5:
+            raise ValueError(f"Quadrotor.physics_hz must be >= 2 max(rate_kp) = {2 * kp_max:g} Hz for the "
+                             f"explicit rate loop to be accurate, got {hz:g} Hz")
+        self.params = params
+        self.physics_hz = hz
+        self.dt = 1.0 / hz
+        P = params
+        dt = self.dt
+        if P.motor_tau > 0.0:
+            decay = math.exp(-dt / P.motor_tau)
+            mean = P.motor_tau / dt * (1.0 - decay)
+        else:
+            decay = mean = 0.0
+        a = P.arm_length / math.sqrt(2.0)
+        Jx, Jy, Jz = P.inertia
+        # constants of the hot path, unpacked once into a flat tuple
+        self._k = (dt, 1.0 / dt, P.thrust_map_gain, P.rotor_thrust_min, P.rotor_thrust_max,
+                   0.5 * (P.rotor_thrust_max - P.rotor_thrust_min),
+                   decay, mean, a, P.yaw_moment_coeff, 0.25 / a, 0.25 / P.yaw_moment_coeff,
+                   Jx, Jy, Jz, 1.0 / Jx, 1.0 / Jy, 1.0 / Jz, 1.0 / P.mass, GRAVITY,
+                   *P.rate_kp, *P.rate_ki, *P.rate_kd, P.rate_integral_limit, *P.max_body_rate,
+                   *P.drag_coeff, any(k > 0.0 for k in P.drag_coeff))
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self, p=(0.0, 0.0, 0.0), v=(0.0, 0.0, 0.0), psi=(0.0, 0.0, 0.0), omega=(0.0, 0.0, 0.0)):
+        """Set the state; rotor thrusts at hover (``m g / 4`` each), integrator zero.
+
+        Parameters
+        ----------
+        p : array_like (3,)
+            Position in W, m.
+        v : array_like (3,)
+            Velocity in W, m/s.
+        psi : array_like (3,)
+            Attitude (roll, pitch, yaw), rad.
+        omega : array_like (3,)
+            Body rates in B, rad/s.
+        """
+        vals = {}
+        for name, x in (("p", p), ("v", v), ("psi", psi), ("omega", omega)):
+            a = np.asarray(x, dtype=float)
+            if a.shape != (3,) or not np.all(np.isfinite(a)):
+                raise ValueError(f"Quadrotor.reset: {name} must be a finite 3-vector, got {x!r}")
+            vals[name] = [float(t) for t in a]
+        self._px, self._py, self._pz = vals["p"]
+        self._vx, self._vy, self._vz = vals["v"]
+        self._qw, self._qx, self._qy, self._qz = _quat_from_euler(*vals["psi"])
+        self._wx, self._wy, self._wz = vals["omega"]
+        self._wpx, self._wpy, self._wpz = vals["omega"]
+        P = self.params
+        t_hover = min(max(P.weight / 4.0, P.rotor_thrust_min), P.rotor_thrust_max)
+        self._T1 = self._T2 = self._T3 = self._T4 = t_hover
+        self._ix = self._iy = self._iz = 0.0
+        self.n_steps = 0
+
+    @property
+    def t(self) -> float:
+        """Simulated time since :meth:`reset`, s."""
+        return self.n_steps * self.dt
+
+    @property
+    def p(self) -> np.ndarray:
+        """Position in W (3,), m."""
+        return np.array((self._px, self._py, self._pz))
+
+    @property
+    def v(self) -> np.ndarray:
+        """Velocity in W (3,), m/s."""
+        return np.array((self._vx, self._vy, self._vz))
+
+    @property
+    def q(self) -> np.ndarray:
+        """Attitude quaternion ``(w, x, y, z)`` (4,) of ``R_WB``, scalar first."""
+        return np.array((self._qw, self._qx, self._qy, self._qz))
+
+    @property
+    def R(self) -> np.ndarray:
+        """``R_WB`` (3, 3), body to world."""
+        return np.array(_rot_from_quat(self._qw, self._qx, self._qy, self._qz))
+
+    @property
+    def psi(self) -> np.ndarray:
+        """Attitude ``(phi, beta, alpha)`` (3,), rad, via :func:`vs_lib.model.geometry.euler_from_rotation`."""
+        return euler_from_rotation(self.R)
+
+    @property
+    def omega(self) -> np.ndarray:
+        """Body rates in B (3,), rad/s."""
+        return np.array((self._wx, self._wy, self._wz))
+
+    @property
+    def rotor_thrusts(self) -> np.ndarray:
+        """Produced rotor thrusts (4,), N, in the order of :data:`ROTOR_LAYOUT`."""
+        return np.array((self._T1, self._T2, self._T3, self._T4))
+
+    @property
+    def rate_integrator(self) -> np.ndarray:
+        """Rate-loop integrator outputs (3,), rad/s^2."""
+        return np.array((self._ix, self._iy, self._iz))
+
+    def state_vector(self) -> np.ndarray:
+        """``[p, v, psi, omega]`` (12,) copy: m, m/s, rad, rad/s."""
+        return np.concatenate((self.p, self.v, self.psi, self.omega))
+
+    def state_floats(self):
+        """``(p, v, R, omega)`` as plain tuples (R row-major, nested): the cheap way to feed an autopilot."""
+        return ((self._px, self._py, self._pz), (self._vx, self._vy, self._vz),
+                _rot_from_quat(self._qw, self._qx, self._qy, self._qz), (self._wx, self._wy, self._wz))
+
+    # ------------------------------------------------------------------ dynamics
+    def step(self, c_cmd, omega_cmd, wind_W=(0.0, 0.0, 0.0)) -> None:
+        """Advance one physics step of ``dt = 1 / physics_hz`` (see the class notes).
+
+        Parameters
+        ----------
+        c_cmd : float
+            Commanded collective thrust, N (the plant makes
+            ``thrust_map_gain * c_cmd``, limited by the rotors).
+        omega_cmd : array_like (3,)
+            Commanded body rates, rad/s (clipped to ``max_body_rate``).
+        wind_W : array_like (3,)
+            Wind velocity in W, m/s, held over the step.
+        """
+        (dt, inv_dt, gain, tmin, tmax, half_range, decay, mean, a, kappa, inv4a, inv4k,
+         Jx, Jy, Jz, iJx, iJy, iJz, inv_m, g,
+         kpx, kpy, kpz, kix, kiy, kiz, kdx, kdy, kdz, ilim, mrx, mry, mrz,
+         kdragx, kdragy, kdragz, has_drag) = self._k
+        if type(omega_cmd) is np.ndarray:
+            omega_cmd = omega_cmd.tolist()
+        cx, cy, cz = omega_cmd
+        cx = float(cx)
+        cy = float(cy)
+        cz = float(cz)
+        if cx > mrx:
+            cx = mrx
+        elif cx < -mrx:
+            cx = -mrx
+        if cy > mry:
+            cy = mry
+        elif cy < -mry:
+            cy = -mry
+        if cz > mrz:
+            cz = mrz
+        elif cz < -mrz:
+            cz = -mrz
+        wx, wy, wz = self._wx, self._wy, self._wz
+
+        # 1. rate PID -> angular acceleration demand -> torque demand
+        ex, ey, ez = cx - wx, cy - wy, cz - wz
+        ix = self._ix + kix * ex * dt
+        iy = self._iy + kiy * ey * dt
+        iz = self._iz + kiz * ez * dt
+        if ix > ilim:
+            ix = ilim
+        elif ix < -ilim:
+            ix = -ilim
+        if iy > ilim:
+            iy = ilim
+        elif iy < -ilim:
+            iy = -ilim
+        if iz > ilim:
+            iz = ilim
+        elif iz < -ilim:
+            iz = -ilim
+        self._ix, self._iy, self._iz = ix, iy, iz
+        mx = Jx * (kpx * ex + ix - kdx * (wx - self._wpx) * inv_dt)
+        my = Jy * (kpy * ey + iy - kdy * (wy - self._wpy) * inv_dt)
+        mz = Jz * (kpz * ez + iz - kdz * (wz - self._wpz) * inv_dt)
+        self._wpx, self._wpy, self._wpz = wx, wy, wz
+
+        # 2.-3. mixer with saturation priority roll/pitch > collective > yaw
+        d1, d2, d3, d4 = _mix(0.25 * gain * float(c_cmd), mx * inv4a, my * inv4a, mz * inv4k,
+                              tmin, tmax, half_range)
+
+        # 4. motor lag, exact for the held demand; wrench from the step-mean thrust
+        T1, T2, T3, T4 = self._T1, self._T2, self._T3, self._T4
+        m1 = d1 + (T1 - d1) * mean
+        m2 = d2 + (T2 - d2) * mean
+        m3 = d3 + (T3 - d3) * mean
+        m4 = d4 + (T4 - d4) * mean
+        self._T1 = d1 + (T1 - d1) * decay
+        self._T2 = d2 + (T2 - d2) * decay
+        self._T3 = d3 + (T3 - d3) * decay
+        self._T4 = d4 + (T4 - d4) * decay
+        Fz = m1 + m2 + m3 + m4
+        Mx = a * (-m1 + m2 + m3 - m4)
+        My = a * (-m1 + m2 - m3 + m4)
+        Mz = kappa * (-m1 - m2 + m3 + m4)
+
+        # 6a. rotational dynamics: J w_dot = M - w x J w (explicit Euler)
+        hx, hy, hz = Jx * wx, Jy * wy, Jz * wz
+        nx = wx + dt * iJx * (Mx - (wy * hz - wz * hy))
+        ny = wy + dt * iJy * (My - (wz * hx - wx * hz))
+        nz = wz + dt * iJz * (Mz - (wx * hy - wy * hx))
+        self._wx, self._wy, self._wz = nx, ny, nz
+
+        # 6b. attitude: q <- q (x) exp(dt * w_mid / 2)
+        qw, qx, qy, qz = self._qw, self._qx, self._qy, self._qz
+        ux = 0.5 * (wx + nx) * dt
+        uy = 0.5 * (wy + ny) * dt
+        uz = 0.5 * (wz + nz) * dt
+        ang2 = ux * ux + uy * uy + uz * uz
+        if ang2 > 1e-16:
+            ang = math.sqrt(ang2)
+            cw = math.cos(0.5 * ang)
+            sw = math.sin(0.5 * ang) / ang
+        else:                                      # series to O(ang^4)
+            cw = 1.0 - ang2 / 8.0
+            sw = 0.5 - ang2 / 48.0
+        bx, by, bz = sw * ux, sw * uy, sw * uz
+        rw = qw * cw - qx * bx - qy * by - qz * bz
+        rx_ = qw * bx + qx * cw + qy * bz - qz * by
+        ry_ = qw * by - qx * bz + qy * cw + qz * bx
+        rz_ = qw * bz + qx * by - qy * bx + qz * cw
+        inv_n = 1.0 / math.sqrt(rw * rw + rx_ * rx_ + ry_ * ry_ + rz_ * rz_)
+        rw *= inv_n
+        rx_ *= inv_n
+        ry_ *= inv_n
+        rz_ *= inv_n
+        self._qw, self._qx, self._qy, self._qz = rw, rx_, ry_, rz_
+
+        # 5./6c. translational dynamics: thrust along the mean body z, drag, gravity
+        zx = (qx * qz + qw * qy) + (rx_ * rz_ + rw * ry_)        # (b3_old + b3_new) / 2
+        zy = (qy * qz - qw * qx) + (ry_ * rz_ - rw * rx_)
+        zz = 1.0 - (qx * qx + qy * qy) - (rx_ * rx_ + ry_ * ry_)
+        ft = Fz * inv_m
+        vx, vy, vz = self._vx, self._vy, self._vz
+        ax = ft * zx
+        ay = ft * zy
+        az = ft * zz - g
+        if has_drag:
+            wind = wind_W.tolist() if type(wind_W) is np.ndarray else wind_W
+            avx = vx - float(wind[0])
+            avy = vy - float(wind[1])
+            avz = vz - float(wind[2])
+            R00, R01, R02 = 1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)
+            R10, R11, R12 = 2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)
+            R20, R21, R22 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
+            fbx = -kdragx * (R00 * avx + R10 * avy + R20 * avz) * inv_m
+            fby = -kdragy * (R01 * avx + R11 * avy + R21 * avz) * inv_m
+            fbz = -kdragz * (R02 * avx + R12 * avy + R22 * avz) * inv_m
+            ax += R00 * fbx + R01 * fby + R02 * fbz
+            ay += R10 * fbx + R11 * fby + R12 * fbz
+            az += R20 * fbx + R21 * fby + R22 * fbz
+        nvx = vx + ax * dt
+        nvy = vy + ay * dt
+        nvz = vz + az * dt
+        self._px += 0.5 * (vx + nvx) * dt
+        self._py += 0.5 * (vy + nvy) * dt
+        self._pz += 0.5 * (vz + nvz) * dt
+        self._vx, self._vy, self._vz = nvx, nvy, nvz
+        self.n_steps += 1
