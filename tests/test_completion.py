@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vs_lib.sim import scenarios
 from vs_lib import sim
-from vs_lib.vehicle.commands import VelocityCommand
+from vs_lib.sim import scenarios
 from vs_lib.sim.completion import OFF_PIPE, OffPipeClock, off_pipe_outcome
+from vs_lib.vehicle.commands import VelocityCommand
 from vs_lib.world.pipeline import Pipeline
 
 DT = 0.01

@@ -6,12 +6,20 @@ import numpy as np
 import pytest
 
 from vs_lib.model.camera import Camera
-from vs_lib.sensing.detector import (BAD_WIDTH, FEW_INLIERS, NO_PIPE, NOT_PARALLEL, Detection, DetectorParams, detect)
 from vs_lib.model.features import FeatureRows
-from vs_lib.world.pipeline import Pipeline
+from vs_lib.sensing.detector import (
+    BAD_WIDTH,
+    FEW_INLIERS,
+    NO_PIPE,
+    NOT_PARALLEL,
+    Detection,
+    DetectorParams,
+    detect,
+)
 from vs_lib.sensing.renderer import LOST_BLACK, RenderParams, render
-from vs_lib.sim.scenarios import height_for_width
 from vs_lib.sensing.silhouette import FULL, NONE, PARTIAL, observe_pipeline
+from vs_lib.sim.scenarios import height_for_width
+from vs_lib.world.pipeline import Pipeline
 
 RHO_D = 300.0          # desired apparent width that sets the flying height, px
 THETA_TOL = 0.01       # |theta error| on clean images, rad

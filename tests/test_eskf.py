@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from filterpy.kalman import KalmanFilter
 
-from vs_lib.estimation import eskf
 from vs_lib import model
+from vs_lib.estimation import eskf
 from vs_lib.model.camera import Camera
 from vs_lib.model.features import points_from_chi
 

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from vs_lib.sim import scenarios
 from vs_lib import sim
 from vs_lib.controllers.ground_truth import EstimatingTruthController
 from vs_lib.estimation.feature_estimator import FeatureEstimator
 from vs_lib.sensing.sensors import CameraSensorParams
+from vs_lib.sim import scenarios
 
 
 def _chi_rmse(log):

@@ -12,10 +12,10 @@ import sys
 import numpy as np
 import pytest
 
-from vs_lib.teaching import exercises as ex
 from vs_lib import model
-from vs_lib.model import state as S
 from vs_lib.estimation.eskf import C_BAR
+from vs_lib.model import state as S
+from vs_lib.teaching import exercises as ex
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from vs_lib import controllers
-from vs_lib import study
+from vs_lib import controllers, study
+from vs_lib.controllers import make_controller
 from vs_lib.sim import scenarios
 from vs_lib.vehicle.commands import VelocityCommand
 from vs_lib.world.pipeline import Pipeline
@@ -61,19 +61,19 @@ def test_method_eskf_tuning_builds_the_preset(short):
     from vs_lib.estimation.eskf import ESKFParams
 
     pre = study.Method("p", "eskf-pre-vmpc", "aggressive", 0.001, eskf_tuning="authors")
-    assert pre.make_controller(short).estimator.params == ESKFParams.authors()
+    assert make_controller(pre.controller_spec(short)).estimator.params == ESKFParams.authors()
     scaled = study.Method("p", "eskf-pre-vmpc", None, eskf_tuning="step-scaled")
     f = (1 / short.state_sensor.rate_hz) * short.camera_sensor.rate_hz
-    assert scaled.make_controller(short).estimator.params.S_k[0] == pytest.approx(0.001 * f)
+    assert make_controller(scaled.controller_spec(short)).estimator.params.S_k[0] == pytest.approx(0.001 * f)
     # the frames-only filter steps once per frame: step-scaled is the as-printed tuning there
     frames = study.Method("v", "eskf-vmpc", None, eskf_tuning="step-scaled")
-    assert frames.make_controller(short).estimator.params == ESKFParams.as_printed()
-    assert study.Method("v", "eskf-vmpc").make_controller().estimator.params == ESKFParams()
+    assert make_controller(frames.controller_spec(short)).estimator.params == ESKFParams.as_printed()
+    assert make_controller(study.Method("v", "eskf-vmpc").controller_spec()).estimator.params == ESKFParams()
     # the presets that do not depend on the rates need no scenario
-    real = study.Method("p", "eskf-pre-vmpc", "real", eskf_tuning="authors").make_controller()
+    real = make_controller(study.Method("p", "eskf-pre-vmpc", "real", eskf_tuning="authors").controller_spec())
     assert real.estimator.params == ESKFParams.authors()
     with pytest.raises(ValueError, match="needs the scenario"):
-        scaled.make_controller()
+        make_controller(scaled.controller_spec())
     with pytest.raises(ValueError, match="eskf_tuning applies to the ESKF controllers only"):
         study.Method("x", "ibvs-mpc", eskf_tuning="authors")
     with pytest.raises(ValueError, match="eskf_tuning must be None or one of"):
@@ -100,7 +100,7 @@ class _Raises:
 
 
 def test_failed_runs_are_reported_never_dropped(short):
-    controllers.register("test-raises", _Raises)
+    controllers.register("test-raises", lambda spec: _Raises())
     specs = [study.spec("wind", study.Method("hover", "hover"), 0, short.replace(t_max=20.0)),
              study.spec("wind", study.Method("raises", "test-raises"), 0, short),
              study.spec("wind", study.Method("IBVS", "ibvs"), 0, short.replace(t_max=2.0))]

@@ -11,8 +11,8 @@ import sys
 import numpy as np
 import pytest
 
-from vs_lib.model import _generated as gen
 from vs_lib.derivation import codegen
+from vs_lib.model import _generated as gen
 from vs_lib.model.backends import CASADI
 from vs_lib.model.camera import Camera
 

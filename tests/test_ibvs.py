@@ -7,14 +7,18 @@ import math
 import numpy as np
 import pytest
 
-from vs_lib.model import features
-from vs_lib import model
-from vs_lib.sim import scenarios
-from vs_lib import sim
-from vs_lib.model.camera import Camera
-from vs_lib.controllers.ibvs import CHI_D, IBVSParams, ibvs_twist, weighted_pseudo_inverse
-from vs_lib.world.pipeline import Pipeline
+from vs_lib import model, sim
+from vs_lib.controllers.ibvs import (
+    CHI_D,
+    IBVSParams,
+    ibvs_twist,
+    weighted_pseudo_inverse,
+)
 from vs_lib.controllers.terrain_law import TerrainLawParams, vertical_velocity_reference
+from vs_lib.model import features
+from vs_lib.model.camera import Camera
+from vs_lib.sim import scenarios
+from vs_lib.world.pipeline import Pipeline
 
 
 def _J(chi, psi, cam, rows=(0.0, -0.42), z=(2.3, 2.3)):

@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from vs_lib.sim import scenarios
 from vs_lib import sim
-from vs_lib.model.camera import Camera
-from vs_lib.model.features import FeatureRows
 from vs_lib.controllers.ibvs_mpc import IBVSMPCController, IBVSMPCParams
 from vs_lib.controllers.ocp import OcpOptions
+from vs_lib.model.camera import Camera
+from vs_lib.model.features import FeatureRows
+from vs_lib.sim import scenarios
 from vs_lib.world.pipeline import Pipeline
 
 

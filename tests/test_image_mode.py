@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from vs_lib.sim import scenarios
 from vs_lib import sim
-from vs_lib.world.pipeline import Pipeline
 from vs_lib.sensing.renderer import RenderParams
+from vs_lib.sim import scenarios
+from vs_lib.world.pipeline import Pipeline
 
 
 @pytest.fixture(scope="module")

@@ -8,10 +8,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from vs_lib.model import features
-from vs_lib.model import geometry
 from vs_lib import model
 from vs_lib.derivation import symbolic
+from vs_lib.model import features, geometry
 from vs_lib.model import state as S
 from vs_lib.model.camera import Camera
 

@@ -12,9 +12,9 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from vs_lib import sim
 from vs_lib.plots import control as pc
 from vs_lib.sim import scenarios
-from vs_lib import sim
 from vs_lib.widgets import control
 from vs_lib.world.pipeline import Pipeline
 

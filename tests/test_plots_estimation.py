@@ -13,11 +13,12 @@ import pytest  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from vs_lib import sim
+from vs_lib.analysis.errors import estimate_rmse
+from vs_lib.controllers.ground_truth import EstimatingTruthController
 from vs_lib.plots import estimation as pe
 from vs_lib.sim import scenarios
-from vs_lib import sim
 from vs_lib.widgets import estimation
-from vs_lib.controllers.ground_truth import EstimatingTruthController
 
 T_MAX = 4.0
 
@@ -55,8 +56,8 @@ def test_plot_estimate_draws_truth_frames_estimate_and_band(runs):
     assert n_frames >= 0.9 * 15 * T_MAX
     assert len(_bands(ax)) == 1
     # the estimate beats the noisy frames (sigma^2 = 0.01 -> frame RMSE about 0.1)
-    rm = pe.estimate_rmse(log)
-    assert rm["n"] > 100 and rm["r"] < 0.1 and rm["theta"] < 0.1
+    rm = estimate_rmse(log)
+    assert rm.n > 100 and rm.r < 0.1 and rm.theta < 0.1
     ax_th = pe.plot_estimate(log, channel="theta")
     th = [ln for ln in ax_th.get_lines() if ln.get_label().startswith("estimate")][0]
     np.testing.assert_allclose(th.get_ydata(), log.diagnostics["chi_hat_theta"] - math.pi / 2)
@@ -120,7 +121,7 @@ def test_panel_runs_and_reacts_to_a_slider(panel):
     assert "RMSE" in panel.message.value
     panel.sliders["mode"].value = "hold"          # observed: runs by itself
     # (with the paper's placement the frames are exact, so holding them is the better chi estimate here)
-    assert panel.result.controller == "truth+hold" and panel.rmse["r"] != before["r"]
+    assert panel.result.controller == "truth+hold" and panel.rmse.r != before.r
     panel.sliders["mode"].value = "eskf-pre"
     panel.sliders["R1_scale"].value = 10.0
     assert panel.params.R1[0] == pytest.approx(1.0)

@@ -14,15 +14,21 @@ import pytest  # noqa: E402
 from matplotlib.colors import to_hex  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from vs_lib.plots import prediction as pp
-from vs_lib.sim import scenarios
 from vs_lib import sim
-from vs_lib.model.camera import Camera
+from vs_lib.analysis import errors
 from vs_lib.controllers.ground_truth import EstimatingTruthController
+from vs_lib.model.camera import Camera
 from vs_lib.model.features import FeatureRows
-from vs_lib.world.pipeline import Pipeline
-from vs_lib.sensing.sensors import EVENT_LOST, EVENT_OK, EVENT_OUTLIER, CameraSensorParams
+from vs_lib.plots import prediction as pp
+from vs_lib.sensing.sensors import (
+    EVENT_LOST,
+    EVENT_OK,
+    EVENT_OUTLIER,
+    CameraSensorParams,
+)
+from vs_lib.sim import scenarios
 from vs_lib.sim.log import Log
+from vs_lib.world.pipeline import Pipeline
 
 CAM = Camera.paper_sim()
 ROWS = FeatureRows.for_camera(CAM)
@@ -151,15 +157,20 @@ def _synthetic_log():
     return log, err_th, err_r
 
 
-def test_prediction_error_and_rmse():
+def test_estimate_error_and_rmse():
+    """vs_lib.analysis.errors: the one estimate-error definition the figures and panels use."""
     log, err_th, err_r = _synthetic_log()
-    e = pp.prediction_error(log)
+    e = errors.estimate_error(log)
     assert np.isnan(e[:5, 0]).all()
-    assert np.allclose(e[5:, 0], np.abs(err_th[5:])) and np.allclose(e[:, 1], 0.02)
-    th, r = pp.prediction_rmse(log)
+    assert np.allclose(np.abs(e[5:, 0]), np.abs(err_th[5:])) and np.allclose(np.abs(e[:, 1]), 0.02)
+    th, r, n = errors.estimate_rmse(log)
     assert th == pytest.approx(math.sqrt(np.mean(err_th[5:] ** 2)))
     assert r == pytest.approx(0.02)
-    assert pp.prediction_rmse(log, t_from=5.0) == (pytest.approx(math.nan, nan_ok=True),) * 2
+    assert n == np.isfinite(e).all(axis=1).sum()
+    late = errors.estimate_rmse(log, t_from=5.0)
+    assert math.isnan(late.theta) and math.isnan(late.r) and late.n == 0
+    with pytest.raises(ValueError, match="chi_hat_theta"):
+        errors.estimate_error(type("L", (), {"diagnostics": {}})())
 
 
 def test_error_plot_has_both_curves_and_the_frame_events():
@@ -170,7 +181,7 @@ def test_error_plot_has_both_curves_and_the_frame_events():
     assert len(axs) == 2 and isinstance(axs[0].figure, Figure)
     for i, a in enumerate(axs):
         curve = a.lines[0]
-        assert np.allclose(np.asarray(curve.get_ydata(), float)[5:], pp.prediction_error(log)[5:, i])
+        assert np.allclose(np.asarray(curve.get_ydata(), float)[5:], np.abs(errors.estimate_error(log))[5:, i])
         labels = {ln.get_label(): ln for ln in a.lines}
         assert labels["ok frame (25)"].get_xdata().size == 25
         assert labels["lost frame (3)"].get_marker() == "x"
@@ -208,4 +219,4 @@ def test_error_plot_of_a_flight_with_faults():
     labels = {ln.get_label() for ln in axs[1].lines}
     assert f"lost frame ({res.metrics['frames_lost']})" in labels
     assert f"outlier frame ({res.metrics['frames_outlier']})" in labels
-    assert all(np.isfinite(pp.prediction_rmse(res.log)))
+    assert all(np.isfinite(errors.estimate_rmse(res.log)))

@@ -12,13 +12,11 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
-from vs_lib import plots
-from vs_lib.sim import scenarios
-from vs_lib import sim
-from vs_lib import widgets
+from vs_lib import plots, sim, widgets, world
 from vs_lib.model.geometry import rotation_wb
+from vs_lib.sensing.sensors import CameraSensorParams
+from vs_lib.sim import scenarios
 from vs_lib.world.pipeline import Pipeline, Segment
-from vs_lib.sensing.sensors import EVENT_LOST, EVENT_OUTLIER, CameraSensorParams
 
 T_MAX = 4.0
 
@@ -34,7 +32,7 @@ def noisy_run(short):
     """Latency, noise, dropouts and outliers, in the paper's wind."""
     sc = short.replace(camera_sensor=CameraSensorParams(latency_s=0.03, sigma2_chi=0.001, p_dropout=0.2,
                                                         p_outlier=0.2),
-                       wind=scenarios.wind_models.GaussianGust.paper().params)
+                       wind=world.GaussianGust.paper().params)
     res = sim.run(sc, "truth", seed=3)
     assert res.metrics["frames_lost"] > 0 and res.metrics["frames_outlier"] > 0
     return res
@@ -103,7 +101,7 @@ def test_plot_features_shows_truth_deliveries_and_lost_frames(noisy_run):
     delivered = [line for line in axs[1].lines if line.get_label().startswith(r"$r$ delivered")][0]
     assert len(delivered.get_xdata()) == int((log.img_arrived & np.isfinite(log.img_chi).all(axis=1)).sum())
     # one Axes: both quantities on it
-    ax = plots.plot_features(log, ax=plots._new_axes((6, 3)))
+    ax = plots.plot_features(log, ax=plots.mission._new_axes((6, 3)))
     assert _n_lines(ax) >= 4
 
 

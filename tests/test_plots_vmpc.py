@@ -12,15 +12,15 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from vs_lib.plots import vmpc as pv
-from vs_lib.sim import scenarios
 from vs_lib import sim
-from vs_lib.widgets import vmpc
-from vs_lib.model import state as S
 from vs_lib.controllers.ocp import OcpOptions
-from vs_lib.world.pipeline import Pipeline, Segment
 from vs_lib.controllers.vmpc import VMPCController, build_vmpc_ocp
 from vs_lib.controllers.vmpc_problem import VMPCParams
+from vs_lib.model import state as S
+from vs_lib.plots import vmpc as pv
+from vs_lib.sim import scenarios
+from vs_lib.widgets import vmpc
+from vs_lib.world.pipeline import Pipeline, Segment
 
 T_MAX = 3.0
 T_SOLVES = (0.5, 1.2)

@@ -13,10 +13,10 @@ import pytest
 
 from vs_lib.model import geometry
 from vs_lib.model.unified import GRAVITY
-from vs_lib.vehicle.plant import Quadrotor
-from vs_lib.vehicle.params import QuadrotorParams
 from vs_lib.vehicle.autopilot import VelocityAutopilot, VelocityAutopilotParams
 from vs_lib.vehicle.mixer import allocation_matrix, mix
+from vs_lib.vehicle.params import QuadrotorParams
+from vs_lib.vehicle.plant import Quadrotor
 
 HZ = 500.0
 NO_DRAG = dict(drag_coeff=(0.0, 0.0, 0.0))

@@ -7,10 +7,10 @@ import pytest
 
 from vs_lib.model.camera import Camera
 from vs_lib.model.features import FeatureRows
-from vs_lib.world.pipeline import Pipeline
 from vs_lib.sensing.renderer import LOST_BLACK, RenderParams, render
-from vs_lib.sim.scenarios import height_for_width
 from vs_lib.sensing.silhouette import FULL, observe_pipeline
+from vs_lib.sim.scenarios import height_for_width
+from vs_lib.world.pipeline import Pipeline
 
 RHO_D = 300.0        # desired apparent width that sets the flying height, px
 EDGE_TOL_PX = 1.5    # rendered silhouette vs the exact one on the feature rows, px

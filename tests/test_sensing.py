@@ -8,10 +8,21 @@ import numpy as np
 import pytest
 
 from vs_lib.model import geometry
-from vs_lib.sensing import silhouette
 from vs_lib.model.camera import Camera
 from vs_lib.model.features import FeatureRows
-from vs_lib.sensing.sensors import (EVENT_LOST, EVENT_OK, EVENT_OUTLIER, NOISE_ON_STATE, NOISE_ON_STATE_AND_CHI, CameraSensor, CameraSensorParams, MeasurementNoise, StateSensor, StateSensorParams)
+from vs_lib.sensing import silhouette
+from vs_lib.sensing.sensors import (
+    EVENT_LOST,
+    EVENT_OK,
+    EVENT_OUTLIER,
+    NOISE_ON_STATE,
+    NOISE_ON_STATE_AND_CHI,
+    CameraSensor,
+    CameraSensorParams,
+    MeasurementNoise,
+    StateSensor,
+    StateSensorParams,
+)
 
 
 def _arc_pieces(radius_of_curvature, length, n, z=0.0):
@@ -265,8 +276,8 @@ class _Recorder:
 
 def test_the_runner_hands_the_controller_the_noisy_state():
     """Through sim.run: the measurement a controller gets minus the logged truth has variance sigma^2."""
-    from vs_lib.sim import scenarios
     from vs_lib import sim
+    from vs_lib.sim import scenarios
     from vs_lib.world.pipeline import Pipeline
 
     sc = scenarios.paper_sim(sigma2=0.01, pipeline=Pipeline.straight(10.0, 1.5), t_max=8.0)

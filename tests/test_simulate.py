@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest
 
+from vs_lib import sim, world
+from vs_lib.sensing.sensors import CameraSensorParams, StateSensorParams
 from vs_lib.sim import scenarios
-from vs_lib import sim
 from vs_lib.vehicle.commands import CtbrCommand
 from vs_lib.world.pipeline import Pipeline, Segment
-from vs_lib.sensing.sensors import CameraSensorParams, EVENT_LOST, StateSensorParams
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +36,7 @@ def test_ground_truth_controller_completes_the_default_track():
 
 def test_same_seed_gives_a_bit_identical_log(short_sim):
     noisy = short_sim.replace(camera_sensor=CameraSensorParams(sigma2_chi=0.01, p_dropout=0.2, p_outlier=0.1),
-                              wind=scenarios.wind_models.GaussianGust.paper().params)
+                              wind=world.GaussianGust.paper().params)
     a = sim.run(noisy, "truth", seed=11).log
     b = sim.run(noisy, "truth", seed=11).log
     c = sim.run(noisy, "truth", seed=12).log
@@ -107,7 +106,7 @@ def test_total_frame_loss_is_the_pipe_lost():
 
 
 def test_unknown_controller_name():
-    with pytest.raises(ValueError, match="unknown controller 'nope'; known:"):
+    with pytest.raises(ValueError, match="ControllerSpec.name must be one of .*got 'nope'"):
         sim.run(scenarios.paper_sim(), "nope")
 
 

@@ -8,10 +8,10 @@ import os
 
 import pytest
 
-from vs_lib.sim import scenarios
 from vs_lib import study
 from vs_lib.__main__ import main
 from vs_lib.sensing.sensors import MeasurementNoise
+from vs_lib.sim import scenarios
 
 
 def test_paper_real_cases():

@@ -8,16 +8,15 @@ import control
 import numpy as np
 import pytest
 
-from vs_lib.model import geometry
-from vs_lib.sim import scenarios
-from vs_lib import sim
-from vs_lib.model import state as S
-from vs_lib import analysis
-from vs_lib import controllers
+from vs_lib import analysis, controllers, sim
+from vs_lib.controllers import vmpc_terminal
 from vs_lib.controllers.ocp import OcpOptions
-from vs_lib.world.pipeline import Pipeline
 from vs_lib.controllers.vmpc import VMPCController, build_vmpc_ocp
 from vs_lib.controllers.vmpc_problem import VMPCParams
+from vs_lib.model import geometry
+from vs_lib.model import state as S
+from vs_lib.sim import scenarios
+from vs_lib.world.pipeline import Pipeline
 
 
 @pytest.fixture(scope="module")
@@ -199,7 +198,7 @@ def test_paper_terminal_is_unchanged_and_riccati_changes_only_the_terminal(scena
 
 def test_nominal_loop_riccati_keeps_the_proofs_decrease_where_the_paper_diverges(scenario):
     """The MPC on its own model (Theorem 1's setting), N = 5: paper's terminal drifts off, Riccati's converges."""
-    x_ref, u_ref, p_ref = controllers.reference(scenario)
+    x_ref, u_ref, p_ref = vmpc_terminal.reference(scenario)
     x0 = x_ref.copy()
     x0[S.THETA] += 0.2
     x0[S.R], x0[S.VX] = 0.15, 0.0

@@ -10,8 +10,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from vs_lib import plots
-from vs_lib import widgets
+from vs_lib import plots, widgets
 from vs_lib.model.camera import Camera
 from vs_lib.model.features import FeatureRows, line_feature
 from vs_lib.model.geometry import rotation_wb

@@ -7,14 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from vs_lib import model
-from vs_lib.sim import scenarios
-from vs_lib import sim
-from vs_lib.model import state as S
+from vs_lib import model, sim
 from vs_lib.controllers.ocp import OcpOptions, SolveStats
-from vs_lib.world.pipeline import Pipeline
 from vs_lib.controllers.vmpc import VMPCController, build_vmpc_ocp
 from vs_lib.controllers.vmpc_problem import VMPCParams
+from vs_lib.model import state as S
+from vs_lib.sim import scenarios
+from vs_lib.world.pipeline import Pipeline
 
 
 @pytest.fixture(scope="module")

@@ -13,10 +13,10 @@ import pytest
 import scipy.integrate
 import scipy.linalg
 
-from vs_lib import world
+from vs_lib.world import dryden
+from vs_lib.world.dryden import DrydenWind
 from vs_lib.world.pipeline import Pipeline
 from vs_lib.world.wind import ConstantWind, FanJet, GaussianGust, NoWind, WindModel
-from vs_lib.world.dryden import DrydenWind
 
 Z = 5.0                       # number of standard deviations allowed in statistical checks
 ORIGIN = np.zeros(3)
@@ -152,16 +152,16 @@ def test_gaussian_gust_paper_preset():
 
 # --------------------------------------------------------------- Dryden
 def test_dryden_intensities_and_scales_follow_mil_f_8785c():
-    p = world.DrydenWindParams(wind_speed_20ft=10.0, altitude=100 * world.FT)
+    p = dryden.DrydenWindParams(wind_speed_20ft=10.0, altitude=100 * dryden.FT)
     k = 0.177 + 0.000823 * 100.0
     assert np.allclose(p.sigma, [1.0 / k**0.4, 1.0 / k**0.4, 1.0])
-    assert np.allclose(p.scale_lengths, np.array([100.0 / k**1.2, 100.0 / k**1.2, 100.0]) * world.FT)
-    low = world.DrydenWindParams(wind_speed_20ft=10.0, altitude=1.0)            # below 10 ft: clamped
-    ten = world.DrydenWindParams(wind_speed_20ft=10.0, altitude=10 * world.FT)
+    assert np.allclose(p.scale_lengths, np.array([100.0 / k**1.2, 100.0 / k**1.2, 100.0]) * dryden.FT)
+    low = dryden.DrydenWindParams(wind_speed_20ft=10.0, altitude=1.0)            # below 10 ft: clamped
+    ten = dryden.DrydenWindParams(wind_speed_20ft=10.0, altitude=10 * dryden.FT)
     assert np.allclose(low.sigma, ten.sigma) and np.allclose(low.scale_lengths, ten.scale_lengths)
-    assert world.DrydenWindParams(mean=(0, 0.2, 0)).effective_airspeed == world.MIN_AIRSPEED
-    assert world.DrydenWindParams(mean=(0, 3, 4), airspeed=7.0).effective_airspeed == 7.0
-    axes = world.DrydenWindParams(mean=(0.0, 3.0, 0.0)).axes
+    assert dryden.DrydenWindParams(mean=(0, 0.2, 0)).effective_airspeed == dryden.MIN_AIRSPEED
+    assert dryden.DrydenWindParams(mean=(0, 3, 4), airspeed=7.0).effective_airspeed == 7.0
+    axes = dryden.DrydenWindParams(mean=(0.0, 3.0, 0.0)).axes
     assert np.allclose(axes, [[0, 1, 0], [-1, 0, 0], [0, 0, 1]])              # u along the wind, v left, w up
 
 
@@ -195,7 +195,7 @@ def test_dryden_variances_and_autocorrelation():
 
 @pytest.mark.parametrize("tau", [1e-7, 1e-5, 9.99e-4, 1.001e-3, 0.05, 1.0, 30.0])
 def test_dryden_second_order_transition_is_exact(tau):
-    F, G = world._dryden2_transition(tau)
+    F, G = dryden._dryden2_transition(tau)
     assert np.allclose(F @ F.T + G @ G.T, np.eye(2), atol=1e-12)            # keeps the identity covariance
     # F is the matrix exponential of the critically damped filter in normalized coordinates,
     # dz/d(t/T) = [[0, 1], [-1, -2]] z (state with identity stationary covariance).
@@ -216,7 +216,7 @@ def test_dryden_at_physics_rate_has_exact_increments():
     d = DrydenWind(mean=(0.0, 3.0, 0.0), wind_speed_20ft=3.0, altitude=3.0)
     sw, Tw = d.params.sigma[2], d.params.time_constants[2]
     dt = 0.001
-    assert dt / Tw < world._SERIES_TAU
+    assert dt / Tw < dryden._SERIES_TAU
     n = 50_000
     d.reset(np.random.default_rng(12))
     w = np.array([d.velocity(k * dt, ORIGIN)[2] for k in range(n)])

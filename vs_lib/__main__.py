@@ -52,6 +52,7 @@ def main(argv=None) -> int:
     exs.add_argument("--list", action="store_true", help="only list the exercises and their statements")
     ns = parser.parse_args(argv)
     if ns.command == "exercises":
+        # lazy: each subcommand imports only what it runs, so `python -m vs_lib --help` answers at once
         from vs_lib.teaching import exercises
         if ns.list:
             for k, e in exercises.REGISTRY.items():
@@ -68,12 +69,16 @@ def main(argv=None) -> int:
         print(f"{n_ok}/{len(results)} reference solutions pass their checks")
         return 0 if n_ok == len(results) else 1
     if ns.command == "check":
+        # lazy: each subcommand imports only what it runs, so `python -m vs_lib --help` answers at once
         from vs_lib.derivation.model_report import report
         text, ok = report(regenerate=not ns.no_regenerate)
         print(text, end="")
         return 0 if ok else 1
     if ns.command == "reproduce":
+        # lazy: each subcommand imports only what it runs, so `python -m vs_lib --help` answers at once
         from vs_lib.study.paper import StudyConfig
+
+        # lazy: each subcommand imports only what it runs, so `python -m vs_lib --help` answers at once
         from vs_lib.study.reproduction import reproduce
         try:
             config = StudyConfig(quick=ns.quick, seeds=ns.seeds, weights=ns.weights, noise_for_all=ns.noise_for_all,
@@ -84,6 +89,7 @@ def main(argv=None) -> int:
         print(f"vs_lib reproduce: {config.describe()}", flush=True)
         client = None
         if ns.dask:
+            # lazy: Dask is an optional extra, needed only with --scheduler
             from distributed import Client
             client = Client(ns.dask)
         try:

@@ -1,4 +1,12 @@
 """Analysis of runs and designs, never drawing: estimate and prediction errors, the stability checks of the VMPC's terminal ingredients (Eq. 25-31).
 """
 
-from vs_lib.analysis.stability import (one_step_gain, sample_errors, NonlinearErrorModel, DecreaseResult, DecreaseReport, check_terminal_decrease, DecreaseShares, decrease_shares, nominal_closed_loop)
+from __future__ import annotations
+
+from vs_lib.analysis.errors import EstimateRMSE, estimate_error, estimate_rmse
+from vs_lib.analysis.stability import (check_terminal_decrease, decrease_shares, nominal_closed_loop,
+    one_step_gain, sample_errors, NonlinearErrorModel, DecreaseResult, DecreaseReport, DecreaseShares)
+
+__all__ = ["EstimateRMSE", "estimate_error", "estimate_rmse", "check_terminal_decrease", "decrease_shares",
+    "nominal_closed_loop", "one_step_gain", "sample_errors", "NonlinearErrorModel", "DecreaseResult",
+    "DecreaseReport", "DecreaseShares"]

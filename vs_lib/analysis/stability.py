@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
+
 import casadi as ca
 import numpy as np
-from vs_lib.model import state as S
+
 from vs_lib.controllers.ocp import LeastSquaresOcp, rk4
-from vs_lib.controllers.vmpc_problem import (VMPCParams, input_bounds, vmpc_dynamics, vmpc_residuals)
+from vs_lib.controllers.vmpc_cost import vmpc_residuals
+from vs_lib.controllers.vmpc_problem import VMPCParams, input_bounds, vmpc_dynamics
 from vs_lib.controllers.vmpc_terminal import NEIGHBOURHOOD, reference
+from vs_lib.model import state as S
 
 
 def one_step_gain(P_N, A, B, R) -> np.ndarray:

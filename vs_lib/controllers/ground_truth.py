@@ -15,10 +15,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+
 import numpy as np
-from vs_lib.vehicle.commands import CtbrCommand, VelocityCommand
+
 from vs_lib.estimation.eskf import ESKFParams
 from vs_lib.estimation.feature_estimator import FeatureEstimator
+from vs_lib.vehicle.commands import CtbrCommand, VelocityCommand
 
 
 def _wrap(a: float) -> float:

@@ -27,9 +27,9 @@ import math
 import numpy as np
 
 from vs_lib import model
-from vs_lib.vehicle.commands import VelocityCommand
-from vs_lib.model.geometry import euler_rate_matrix
 from vs_lib.controllers.terrain_law import TerrainLawParams, vertical_velocity_reference
+from vs_lib.model.geometry import euler_rate_matrix
+from vs_lib.vehicle.commands import VelocityCommand
 
 CHI_D = np.array([math.pi / 2, 0.0])
 

@@ -22,13 +22,13 @@ import math
 import casadi as ca
 import numpy as np
 
-from vs_lib.model import _generated as gen
-from vs_lib.model.backends import CASADI
-from vs_lib.vehicle.commands import VelocityCommand
-from vs_lib.model.geometry import euler_rate_matrix
 from vs_lib.controllers.ibvs import CHI_D
 from vs_lib.controllers.ocp import LeastSquaresOcp, OcpOptions
 from vs_lib.controllers.terrain_law import TerrainLawParams, vertical_velocity_reference
+from vs_lib.model import _generated as gen
+from vs_lib.model.backends import CASADI
+from vs_lib.model.geometry import euler_rate_matrix
+from vs_lib.vehicle.commands import VelocityCommand
 
 #: Table III of the paper: (phi_theta, phi_r).
 AGGRESSIVE = (0.2, 1.0)

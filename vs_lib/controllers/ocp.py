@@ -29,10 +29,12 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
 
+from vs_lib.controllers.compile_cache import compiled
 
 #: Solver modes of HPIPM's interior-point method (fastest to most robust).
 HPIPM_MODES = ("speed_abs", "speed", "balance", "robust")
@@ -124,6 +126,24 @@ class SolveStats:
     cost: float
 
 
+class SolveRecord(NamedTuple):
+    """One call of :meth:`LeastSquaresOcp.solve`: its inputs and its statistics.
+
+    Attributes
+    ----------
+    x0 : ndarray (nx,)
+        The initial state solved from.
+    p : ndarray (n_p,)
+        The parameters (references, scenario constants) of the solve.
+    stats : SolveStats
+        Time, iterations, status, success and cost of the solve.
+    """
+
+    x0: np.ndarray
+    p: np.ndarray
+    stats: "SolveStats"
+
+
 def rk4(f, x, u, p, h):
     """One RK4 step of ``x_dot = f(x, u, p)`` over ``h`` (works on CasADi symbols)."""
     k1 = f(x, u, p)
@@ -193,7 +213,6 @@ class LeastSquaresOcp:
         #: "fallback: ...").
         self.qp_data_backend = "casadi-vm"
         if options.compile_qp and options.solver == "rti":
-            from vs_lib.controllers.compile_cache import compiled
             self._qp_data, self.qp_data_backend = compiled(self._qp_data)
         Hs, As = H.sparsity(), Jg.sparsity()
         qp_opts = {"print_iter": False, "print_header": False, "print_info": False} \
@@ -209,6 +228,10 @@ class LeastSquaresOcp:
             "qp_fallback", "qrqp", {"h": Hs, "a": As},
             {"print_iter": False, "print_header": False, "print_info": False})
         self.n_qp_fallbacks = 0
+        #: The last call of :meth:`solve` as a :class:`SolveRecord` (None before the first), for
+        #: recorders such as :class:`vs_lib.plots.vmpc.HorizonRecorder`; :attr:`n_solves` counts the calls.
+        self.last_solve: SolveRecord | None = None
+        self.n_solves = 0
         # bounds on w (inputs only)
         lbw = np.full(self.n_w, -np.inf)
         ubw = np.full(self.n_w, np.inf)
@@ -303,6 +326,8 @@ class LeastSquaresOcp:
         cost = float(self._cost(self._w, p)) if ok else math.nan
         stats = SolveStats(time_ms=1e3 * (time.perf_counter() - t0), iterations=iters, status=status,
                            success=ok, cost=cost)
+        self.last_solve = SolveRecord(x0=x0.copy(), p=p.copy(), stats=stats)
+        self.n_solves += 1
         return self._w[self._index_u(0)].copy(), stats
 
     def _rti(self, x0, p):

@@ -45,16 +45,19 @@ is told the hover input ``c = m g``, zero rates, meanwhile. All are counted.
 from __future__ import annotations
 
 import math
+
 import casadi as ca
 import numpy as np
-from vs_lib.model import state as S
-from vs_lib.vehicle.commands import CtbrCommand, VelocityCommand
-from vs_lib.estimation.eskf import ESKFParams
-from vs_lib.estimation.feature_estimator import FeatureEstimator
-from vs_lib.model.unified import GRAVITY
+
 from vs_lib.controllers.ocp import LeastSquaresOcp
 from vs_lib.controllers.terrain_law import TerrainLawParams, vertical_velocity_reference
-from vs_lib.controllers.vmpc_problem import VMPCParams, vmpc_dynamics, vmpc_residuals, input_bounds
+from vs_lib.controllers.vmpc_cost import vmpc_residuals
+from vs_lib.controllers.vmpc_problem import VMPCParams, input_bounds, vmpc_dynamics
+from vs_lib.estimation.eskf import ESKFParams
+from vs_lib.estimation.feature_estimator import FeatureEstimator
+from vs_lib.model import state as S
+from vs_lib.model.unified import GRAVITY
+from vs_lib.vehicle.commands import CtbrCommand, VelocityCommand
 
 
 def build_vmpc_ocp(params: VMPCParams, scenario) -> LeastSquaresOcp:

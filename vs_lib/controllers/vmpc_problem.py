@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
+
 import casadi as ca
 import numpy as np
+
+from vs_lib.controllers.ocp import OcpOptions
+from vs_lib.controllers.terrain_law import TerrainLawParams
 from vs_lib.model import _generated as gen
 from vs_lib.model import state as S
 from vs_lib.model.backends import CASADI
 from vs_lib.model.unified import GRAVITY
-from vs_lib.controllers.ocp import OcpOptions
-from vs_lib.controllers.terrain_law import TerrainLawParams
-
 
 #: Table III: (phi_theta, phi_r).
 AGGRESSIVE = (0.2, 1.0)
@@ -161,37 +162,6 @@ def output_error(x, p):
     """``x_o - x_od = [theta - pi/2; r; v_h - v_hd; v_z - v_zd]`` (4,1) on CasADi symbols (Eq. 19, 23)."""
     v_h = ca.cos(x[S.ALPHA]) * x[S.VX] + ca.sin(x[S.ALPHA]) * x[S.VY]
     return ca.vertcat(x[S.THETA] - math.pi / 2, x[S.R], v_h - p[7], x[S.VZ] - p[8])
-
-
-def vmpc_residuals(params: VMPCParams, scenario):
-    """The weighted stage and terminal residuals of the VMPC, ``(r(x, u, p), r_N(x, p))``.
-
-    Stage: ``[Phi^1/2 (x_o - x_od); Psi^1/2 omega; psi_c^1/2 (c - m g)/(m g)]``.
-    Terminal: ``Phi_N^1/2 (x_o - x_od)`` (``terminal="paper"``) or
-    ``L^T e`` (``"riccati"``, :func:`vs_lib.controllers.vmpc_terminal.riccati_terminal_weight`).
-    """
-    m, g = scenario.vehicle.mass, GRAVITY
-    sphi = np.sqrt(np.asarray(params.phi, float))
-    spsi = np.sqrt(np.asarray(params.psi, float))
-    spc = math.sqrt(params.psi_c)
-
-    def stage(x, u, p):
-        return ca.vertcat(sphi * output_error(x, p), spsi * u[0:3], spc * (u[3] - m * g) / (m * g))
-
-    if params.terminal == "riccati":
-        from vs_lib import controllers
-        _, _, info = controllers.riccati_terminal_weight(params, scenario)
-        Lt = ca.DM(info.L.T)
-
-        def terminal(x, p):
-            return ca.mtimes(Lt, controllers.heading_frame_error(x, p, g))
-    else:
-        sphiN = np.sqrt(np.asarray(params.phi_N if params.phi_N is not None else params.phi, float))
-
-        def terminal(x, p):
-            return sphiN * output_error(x, p)
-
-    return stage, terminal
 
 
 def input_bounds(params: VMPCParams, scenario):

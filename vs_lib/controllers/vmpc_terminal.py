@@ -72,14 +72,15 @@ from __future__ import annotations
 import dataclasses
 import math
 from typing import NamedTuple
+
 import casadi as ca
 import control
 import numpy as np
+
+from vs_lib.controllers.ocp import rk4
+from vs_lib.controllers.vmpc_problem import VMPCParams, output_error, vmpc_dynamics
 from vs_lib.model import state as S
 from vs_lib.model.unified import GRAVITY
-from vs_lib.controllers.ocp import rk4
-from vs_lib.controllers.vmpc_problem import (VMPCParams, output_error, vmpc_dynamics)
-
 
 #: The yaw-invariant error coordinates of :func:`heading_frame_error`.
 REDUCED_NAMES = ("theta", "r", "v_h", "v_lat", "vz", "phi", "beta")

@@ -26,6 +26,8 @@ import sys
 import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
+from vs_lib.derivation import symbolic
+
 TARGET = pathlib.Path(__file__).parent.parent / "model" / "_generated.py"
 
 
@@ -107,7 +109,6 @@ def _render_function(name, args, outputs, summary, printer) -> str:
 
 def generate() -> str:
     """Return the source text of :mod:`vs_lib.model._generated`."""
-    from vs_lib.derivation import symbolic
 
     printer = _printer()
     exprs = symbolic.model_expressions()

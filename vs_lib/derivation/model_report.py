@@ -12,11 +12,12 @@ import io
 import math
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
-from vs_lib.model import features
-from vs_lib.model import geometry
 from vs_lib import model
+from vs_lib.derivation import codegen
+from vs_lib.model import features, geometry
 from vs_lib.model import state as S
 from vs_lib.model.camera import Camera
 
@@ -63,7 +64,6 @@ def _kinematic_check(cam: Camera, params: model.ModelParams) -> CheckResult:
 
 
 def _casadi_check(x, u, params) -> CheckResult:
-    import casadi as ca
     X, U = ca.SX.sym("x", S.NX), ca.SX.sym("u", S.NU)
     F = ca.Function("f", [X, U], [model.unified_dynamics_casadi(X, U, ca.DM.zeros(S.ND), params)])
     rng = np.random.default_rng(1)
@@ -76,7 +76,6 @@ def _casadi_check(x, u, params) -> CheckResult:
 
 
 def _codegen_check() -> CheckResult:
-    from vs_lib.derivation import codegen
     fresh = codegen.generate()
     same = codegen.TARGET.read_text() == fresh
     return CheckResult("committed vs_lib/model/_generated.py equals a regeneration", same,

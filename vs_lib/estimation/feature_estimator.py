@@ -20,10 +20,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+
 import numpy as np
+
 from vs_lib.estimation.eskf import ESKF, ESKFParams, FeaturePredictor
 from vs_lib.model.unified import GRAVITY
-
 
 MODES = ("eskf-pre", "eskf", "hold")
 

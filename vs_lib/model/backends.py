@@ -65,6 +65,7 @@ class _CasadiBackend:
     """CasADi symbols (SX/MX) or DM values."""
 
     def __init__(self):
+        # lazy: the numpy backend must work without importing CasADi (about 0.3 s)
         import casadi as ca  # imported lazily: the numeric path needs no CasADi
         self._ca = ca
         self.pi = math.pi

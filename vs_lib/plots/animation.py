@@ -13,6 +13,9 @@ from matplotlib.animation import FuncAnimation
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from vs_lib.plots.prediction import draw_midlines
+from vs_lib.plots.world import plot_track_3d
+
 
 def frame_ticks(log, fps: float, speed: float, max_frames: int) -> np.ndarray:
     """The log rows shown as frames: one per ``speed / fps`` simulated seconds, at most ``max_frames``."""
@@ -49,8 +52,6 @@ def flight_animation(result, scenario, fps: float = 10.0, speed: float = 2.0, ma
     matplotlib.animation.FuncAnimation
         With ``frame_ticks`` (the log rows shown) as an attribute.
     """
-    from vs_lib.plots.prediction import draw_midlines
-    from vs_lib.plots.world import plot_track_3d
 
     log = result.log
     ticks = frame_ticks(log, fps, speed, max_frames)

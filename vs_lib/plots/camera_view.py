@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import math
-import numpy as np
-from vs_lib.plots.mission import SIM_COLORS, _new_axes
 
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.patches import Rectangle
+
+from vs_lib.plots.mission import SIM_COLORS, _new_axes
+from vs_lib.sensing.silhouette import FULL, observe_pipeline, silhouette_on_rows
 
 #: Colours used for the camera view, defined once.
 COLORS = {
@@ -101,7 +105,6 @@ def draw_camera_view(view, camera, ax=None, title=None):
     matplotlib.axes.Axes
     """
     if ax is None:
-        import matplotlib.pyplot as plt
 
         _, ax = plt.subplots(figsize=(6.4, 6.4 * camera.height / camera.width + 1.0),
                              layout="constrained")
@@ -203,9 +206,7 @@ def draw_pipeline_view(camera, p_WB, R_WB, pipeline, rows, ax=None, n_rows=48, m
     -------
     matplotlib.axes.Axes
     """
-    from matplotlib.patches import Rectangle
 
-    from vs_lib.sensing.silhouette import FULL, observe_pipeline, silhouette_on_rows
 
     n_rows = int(n_rows)
     if n_rows < 2:

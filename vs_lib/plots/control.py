@@ -19,6 +19,9 @@ Every function draws into the given Axes or into a new
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.figure import Figure
+
+from vs_lib.plots.world import plot_track_3d
 
 #: Colours of the three world / body axes, defined once.
 AXIS_COLORS = ("#1f77b4", "#d62728", "#2ca02c")
@@ -38,7 +41,6 @@ DROP_STEP = 2.0
 
 def _new_axes(figsize, nrows=1, sharex=False):
     """A new Figure (no pyplot state) with ``nrows`` stacked Axes."""
-    from matplotlib.figure import Figure
 
     fig = Figure(figsize=figsize, layout="constrained")
     axs = fig.subplots(nrows, 1, sharex=sharex, squeeze=False)[:, 0]
@@ -180,13 +182,11 @@ def plot_path_over_pipe(pipeline, log, ax=None):
     -------
     mpl_toolkits.mplot3d.axes3d.Axes3D
     """
-    from vs_lib.plots.world import plot_track_3d
 
     path = np.asarray(log.p, dtype=float)
     if path.ndim != 2 or path.shape[1] != 3 or len(path) == 0:
         raise ValueError(f"log.p must hold positions of shape (K >= 1, 3), got {path.shape}")
     if ax is None:
-        from matplotlib.figure import Figure
 
         fig = Figure(figsize=(7.5, 5.5), layout="constrained")
         ax = fig.add_subplot(projection="3d")

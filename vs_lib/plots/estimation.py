@@ -18,6 +18,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from matplotlib.figure import Figure
+
+from vs_lib.analysis.errors import estimate_rmse
 
 #: Colours of the estimate figures, defined once.
 EST_COLORS = {
@@ -40,7 +43,6 @@ _CHANNELS = {
 
 def _new_axes(figsize, nrows=1, sharex=False):
     """A new Figure (no pyplot state) with ``nrows`` stacked Axes."""
-    from matplotlib.figure import Figure
 
     fig = Figure(figsize=figsize, layout="constrained")
     axs = fig.subplots(nrows, 1, sharex=sharex, squeeze=False)[:, 0]
@@ -60,32 +62,6 @@ def _channel(channel: str):
     if channel not in _CHANNELS:
         raise ValueError(f"channel must be one of {tuple(_CHANNELS)}, got {channel!r}")
     return _CHANNELS[channel]
-
-
-def estimate_rmse(log) -> dict:
-    """RMSE of the estimated feature against the true one, per channel.
-
-    Over the ticks where both the truth (a full view) and the estimate
-    (after the first reliable frame) are finite.
-
-    Parameters
-    ----------
-    log : vs_lib.sim.log.Log
-        With the diagnostics ``chi_hat_theta``, ``chi_hat_r``.
-
-    Returns
-    -------
-    dict
-        ``{"theta": rad, "r": normalized, "n": number of ticks used}``
-        (NaN RMSEs when no tick qualifies).
-    """
-    est = np.column_stack([_diag(log, "chi_hat_theta"), _diag(log, "chi_hat_r")])
-    ok = np.isfinite(log.chi_true).all(axis=1) & np.isfinite(est).all(axis=1)
-    if not np.any(ok):
-        return {"theta": math.nan, "r": math.nan, "n": 0}
-    err = est[ok] - log.chi_true[ok]
-    rms = np.sqrt(np.mean(err**2, axis=0))
-    return {"theta": float(rms[0]), "r": float(rms[1]), "n": int(ok.sum())}
 
 
 def plot_covariance_band(t, mean, var, ax=None, label="estimate", color=None, n_sigma=2.0):
@@ -144,7 +120,7 @@ def plot_estimate(log, ax=None, channel: str = "r", band: bool = True):
     detector flagged unreliable); the estimate ``chi_hat`` is the red line,
     with its ``±2σ`` band from the filter's ``P`` when ``band`` is set and the
     log has the variance (not in ``"hold"`` mode). The legend gives the RMSE
-    of the estimate against the truth (:func:`estimate_rmse`).
+    of the estimate against the truth (:func:`vs_lib.analysis.estimate_rmse`).
 
     Parameters
     ----------
@@ -176,7 +152,7 @@ def plot_estimate(log, ax=None, channel: str = "r", band: bool = True):
     if np.any(bad):
         ax.plot(log.t[bad], log.img_chi[bad, col] - offset, "x", color=EST_COLORS["unreliable"], markersize=4,
                 label=f"unreliable frames ({bad.sum()})")
-    rmse = estimate_rmse(log)[channel]
+    rmse = getattr(estimate_rmse(log), channel)
     plot_covariance_band(log.t, est - offset, var, ax=ax, label=f"estimate (RMSE {rmse:.4f})")
     # Limits from the data and the typical band, not from the wide band of the first steps (P0).
     vals = np.concatenate([log.chi_true[:, col], log.img_chi[good, col], est]) - offset

@@ -7,8 +7,18 @@ Image views are drawn in pixels like an image: origin at the top-left corner,
 from __future__ import annotations
 
 import math
-import numpy as np
 
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+from vs_lib.sensing.sensors import (
+    EVENT_LOST,
+    EVENT_NAMES,
+    EVENT_NOT_VISIBLE,
+    EVENT_OUTLIER,
+    EVENT_PARTIAL,
+)
 
 # ---------------------------------------------------------------------------
 # The simulator: camera view of a pipeline, features, timing, wind
@@ -36,7 +46,6 @@ EVENT_COLORS = ("#2ca02c", "#ff7f0e", "#7f7f7f", "#d62728", "#000000")
 
 def _new_axes(figsize, nrows=1, sharex=False):
     """A new Figure (no pyplot state) with ``nrows`` stacked Axes."""
-    from matplotlib.figure import Figure
 
     fig = Figure(figsize=figsize, layout="constrained")
     axs = fig.subplots(nrows, 1, sharex=sharex, squeeze=False)[:, 0]
@@ -45,7 +54,6 @@ def _new_axes(figsize, nrows=1, sharex=False):
 
 def _event_rug(ax, log, events, y, transform):
     """Markers at the capture times of frames with the given events, at axes height ``y``."""
-    from vs_lib.sensing.sensors import EVENT_NAMES
 
     markers = {"lost": "x", "outlier": "^", "partial": "s", "not visible": "s"}
     for ev in events:
@@ -81,7 +89,6 @@ def plot_features(log, ax=None):
     matplotlib.axes.Axes or ndarray of 2 Axes
         What was drawn into.
     """
-    from vs_lib.sensing.sensors import EVENT_LOST, EVENT_OUTLIER, EVENT_PARTIAL
 
     if ax is None:
         ax = _new_axes((8.0, 5.0), nrows=2, sharex=True)
@@ -150,9 +157,7 @@ def plot_timing(log, t0, t1, ax=None, physics_hz=500.0, latency_s=0.0):
     -------
     matplotlib.axes.Axes
     """
-    from matplotlib.lines import Line2D
 
-    from vs_lib.sensing.sensors import EVENT_LOST, EVENT_NAMES, EVENT_NOT_VISIBLE
 
     t0, t1 = float(t0), float(t1)
     if not t1 > t0:

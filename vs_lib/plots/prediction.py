@@ -13,9 +13,9 @@ global state); it always returns what it drew into.
   ``theta`` and ``r``, with what happened to each camera frame (ok, outlier,
   lost, ...) marked along the time axis.
 
-Helpers they use, also for tables: :func:`midline_pixels` (the end points of
-a midline in px), :func:`prediction_error` and :func:`prediction_rmse` (the
-error of a logged ``chi_hat`` against the truth).
+:func:`midline_pixels` gives the end points of a midline in px; the error of
+a logged ``chi_hat`` against the truth is :func:`vs_lib.analysis.estimate_error`
+(and its RMSE :func:`vs_lib.analysis.estimate_rmse`).
 
 A midline ``chi = (theta, r)`` is the image line ``x sin(theta) + y cos(theta) = r``
 (Eq. 5, normalized coordinates); it is drawn through its points on the top
@@ -27,8 +27,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 
+from vs_lib.analysis.errors import estimate_error, estimate_rmse
 from vs_lib.model.features import points_from_chi
+from vs_lib.sensing.sensors import EVENT_NAMES
 
 #: Colours of the prediction figures, defined once (the paper's Fig. 10 and a dark image).
 COLORS = {
@@ -57,7 +61,6 @@ LABELS = {
 
 
 def _new_axes(figsize, nrows=1):
-    from matplotlib.figure import Figure
 
     fig = Figure(figsize=figsize, layout="constrained")
     axs = fig.subplots(nrows, 1, sharex=True, squeeze=False)[:, 0]
@@ -166,7 +169,6 @@ def draw_midlines(camera, rows, chi_true, chi_detected=None, chi_predicted=None,
         If a ``chi`` is not a finite pair with ``theta`` in (0, pi) rad, or
         ``edges_px`` is not a sequence of (N, 2) polylines.
     """
-    from matplotlib.patches import Rectangle
 
     chis = {"true": _check_chi("chi_true", chi_true), "detected": _check_chi("chi_detected", chi_detected),
             "estimated": _check_chi("chi_predicted", chi_predicted)}
@@ -220,39 +222,6 @@ def draw_midlines(camera, rows, chi_true, chi_detected=None, chi_predicted=None,
     return ax
 
 
-def prediction_error(log):
-    """``|chi_hat - chi_true|`` (K, 2) of a logged mission: theta (rad) and r (normalized), NaN where undefined.
-
-    Parameters
-    ----------
-    log : vs_lib.sim.log.Log
-        Needs ``diagnostics["chi_hat_theta"]`` and ``["chi_hat_r"]`` (logged
-        by :class:`vs_lib.controllers.ground_truth.EstimatingTruthController`).
-    """
-    dg = log.diagnostics
-    missing = [k for k in ("chi_hat_theta", "chi_hat_r") if k not in dg]
-    if missing:
-        raise ValueError(f"the log has no estimate ({', '.join(missing)} missing from log.diagnostics); fly a "
-                         "controller that logs chi_hat, e.g. vs_lib.controllers.ground_truth.EstimatingTruthController")
-    chi_hat = np.stack([dg["chi_hat_theta"], dg["chi_hat_r"]], axis=1)
-    return np.abs(chi_hat - log.chi_true)
-
-
-def prediction_rmse(log, t_from: float = 0.0):
-    """RMSE ``(theta rad, r normalized)`` of ``chi_hat`` against ``chi_true`` over the ticks from ``t_from`` s.
-
-    Only ticks where both the estimate and the truth exist count (the
-    estimate starts with the first reliable frame; the truth needs a full
-    view). NaN when there is no such tick.
-    """
-    err = prediction_error(log)
-    ok = np.isfinite(err).all(axis=1) & (np.asarray(log.t) >= t_from)
-    if not ok.any():
-        return math.nan, math.nan
-    e = err[ok]
-    return float(np.sqrt(np.mean(e[:, 0] ** 2))), float(np.sqrt(np.mean(e[:, 1] ** 2)))
-
-
 def plot_prediction_error(log, ax=None):
     """Estimation error ``|chi_hat - chi_true|`` over a mission, with the camera frames' events marked.
 
@@ -282,9 +251,8 @@ def plot_prediction_error(log, ax=None):
     ValueError
         If the log holds no estimate, or ``ax`` is neither one Axes nor two.
     """
-    from vs_lib.sensing.sensors import EVENT_NAMES
 
-    err = prediction_error(log)
+    err = np.abs(estimate_error(log))
     if ax is None:
         ax = _new_axes((8.0, 4.8), nrows=2)
     pair = np.ndim(ax) == 1
@@ -292,10 +260,10 @@ def plot_prediction_error(log, ax=None):
         raise ValueError(f"ax must be one Axes or a pair of Axes, got {len(ax)}")
     axs = list(ax) if pair else [ax, ax]
     names = ((r"$|\hat\theta - \theta|$", "rad", COLORS["theta"]), (r"$|\hat r - r|$", "normalized", COLORS["r"]))
+    rmse_all = estimate_rmse(log)
     for i, (name, unit, color) in enumerate(names):
         e = err[:, i]
-        ok = np.isfinite(e)
-        rmse = math.sqrt(float(np.mean(e[ok] ** 2))) if ok.any() else math.nan
+        rmse = rmse_all[i]
         axs[i].plot(log.t, e, color=color, linewidth=1.0, label=f"{name} (RMSE {rmse:.3g} {unit})")
     for j, a in enumerate(axs if pair else axs[:1]):
         drawn = err[:, j] if pair else err

@@ -30,6 +30,7 @@ import dataclasses
 import math
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from vs_lib.model import state as S
 
@@ -54,7 +55,6 @@ INPUT_COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#8c564b")
 
 def _new_axes(figsize, nrows=1, sharex=False):
     """A new Figure (no pyplot state) with ``nrows`` stacked Axes."""
-    from matplotlib.figure import Figure
 
     fig = Figure(figsize=figsize, layout="constrained")
     axs = fig.subplots(nrows, 1, sharex=sharex, squeeze=False)[:, 0]
@@ -249,8 +249,9 @@ class HorizonRecorder:
     Parameters
     ----------
     controller : vs_lib.controllers.vmpc.VMPCController
-        Anything with ``reset``, ``update``, an ``ocp`` (rebuilt by
-        ``reset``) with ``solve``, ``trajectory()`` and ``options.tp``.
+        Anything with ``reset``, ``update`` and an ``ocp`` (rebuilt by
+        ``reset``) that records its solves (``n_solves``, ``last_solve``, as
+        :class:`vs_lib.controllers.LeastSquaresOcp` does), ``trajectory()`` and ``options.tp``.
     times : sequence of float
         Times of the wanted solves, s.
 
@@ -275,29 +276,22 @@ class HorizonRecorder:
         self.name = getattr(controller, "name", type(controller).__name__)
         self.horizons: list[Horizon] = []
         self._next = 0
-        self._last_p = None
 
     def reset(self, scenario) -> None:
         self.controller.reset(scenario)
         self.horizons = []
         self._next = 0
-        ocp = self.controller.ocp
-        solve = ocp.solve
-
-        def solve_and_keep_p(x0, p, u_guess=None):
-            self._last_p = np.array(p, dtype=float)
-            return solve(x0, p, u_guess)
-
-        ocp.solve = solve_and_keep_p          # the instance attribute shadows the method
 
     def update(self, t, meas, image):
-        self._last_p = None
+        ocp = self.controller.ocp
+        n_before = ocp.n_solves
         cmd = self.controller.update(t, meas, image)
-        if self._last_p is not None and self._next < len(self.times) and t >= self.times[self._next] - 1e-9:
+        solved = ocp.n_solves > n_before          # the OCP records every solve (LeastSquaresOcp.last_solve)
+        if solved and self._next < len(self.times) and t >= self.times[self._next] - 1e-9:
             ok = self.controller.diagnostics().get("solve_ok", 1.0) if hasattr(self.controller, "diagnostics") \
                 else 1.0
             if ok == 1.0:
-                self.horizons.append(Horizon.of(self.controller.ocp, t=t, p=self._last_p))
+                self.horizons.append(Horizon.of(ocp, t=t, p=ocp.last_solve.p))
                 while self._next < len(self.times) and self.times[self._next] <= t + 1e-9:
                     self._next += 1
         return cmd

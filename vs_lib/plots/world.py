@@ -10,6 +10,7 @@ against the arc length ``s`` of the pipe axis.
 
 from __future__ import annotations
 
+import matplotlib.pyplot as plt
 import numpy as np
 
 #: Colours used for the world views, defined once.
@@ -81,7 +82,6 @@ def plot_track_top(pipeline, ax=None, path=None):
     """
     path = _path(path)                  # validate before creating a figure
     if ax is None:
-        import matplotlib.pyplot as plt
 
         _, ax = plt.subplots(figsize=(7.0, 5.0), layout="constrained")
     P = pipeline.points
@@ -152,7 +152,6 @@ def plot_profile(pipeline, ax=None, path=None):
     """
     path = _path(path)                  # validate before creating a figure
     if ax is None:
-        import matplotlib.pyplot as plt
 
         _, ax = plt.subplots(figsize=(7.0, 3.2), layout="constrained")
     s, z = pipeline.s, pipeline.points[:, 2]
@@ -199,7 +198,6 @@ def plot_track_3d(pipeline, ax=None, path=None):
     """
     path = _path(path)                  # validate before creating a figure
     if ax is None:
-        import matplotlib.pyplot as plt
 
         fig = plt.figure(figsize=(7.5, 5.5), layout="constrained")
         ax = fig.add_subplot(projection="3d")

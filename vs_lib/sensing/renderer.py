@@ -45,6 +45,7 @@ import functools
 import math
 
 import numpy as np
+from scipy.ndimage import uniform_filter1d
 
 from vs_lib.model.camera import Camera
 from vs_lib.world.pipeline import Pipeline
@@ -465,7 +466,6 @@ def _degrade(img, params: RenderParams, rng: np.random.Generator, t: float) -> n
     """Apply blur, rolling bars, noise, impulses and lost rows (in place where possible)."""
     H, W = img.shape
     if params.motion_blur_px > 1:
-        from scipy.ndimage import uniform_filter1d
         axis = 1 if params.motion_blur_dir == HORIZONTAL else 0
         img = uniform_filter1d(img, params.motion_blur_px, axis=axis, mode="nearest")
     if params.bar_amplitude > 0.0:

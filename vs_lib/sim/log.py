@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
-import numpy as np
-from vs_lib.sim.completion import OFF_PIPE
-from vs_lib.sensing.silhouette import FULL, NONE, PARTIAL
 
+import numpy as np
+
+from vs_lib.sensing.silhouette import FULL, NONE, PARTIAL
+from vs_lib.sim.completion import OFF_PIPE
 
 _STATUS_CODE = {FULL: 0, PARTIAL: 1, NONE: 2}
 

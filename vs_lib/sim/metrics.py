@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import math
+
 import numpy as np
+
+from vs_lib.sensing.sensors import EVENT_LOST, EVENT_NAMES, EVENT_OUTLIER, EVENT_PARTIAL
 from vs_lib.sim.completion import off_pipe_outcome
-from vs_lib.sensing.sensors import (EVENT_LOST, EVENT_NAMES, EVENT_OUTLIER, EVENT_PARTIAL)
 from vs_lib.sim.log import TIMEOUT, Log
 
 

@@ -33,26 +33,50 @@ from __future__ import annotations
 
 import math
 import time
+
 import numpy as np
-from vs_lib.vehicle.commands import CtbrCommand, VelocityCommand
-from vs_lib.sim.completion import OFF_PIPE, OffPipeClock
-from vs_lib.vehicle.plant import Quadrotor
-from vs_lib.vehicle.autopilot import VelocityAutopilot
-from vs_lib.sensing.sensors import (CameraSensor, StateSensor)
+
+from vs_lib.controllers.protocol import check_controller
+from vs_lib.controllers.registry import ControllerSpec, make_controller
+from vs_lib.sensing.sensors import CameraSensor, StateSensor
 from vs_lib.sensing.silhouette import FULL, observe_pipeline
-from vs_lib.sim.log import _STATUS_CODE, CRASH, LOST, LEFT_PIPE, TIMEOUT, BAD_COMMAND, Log, Result
+from vs_lib.sim.completion import OFF_PIPE, OffPipeClock
+from vs_lib.sim.log import (
+    _STATUS_CODE,
+    BAD_COMMAND,
+    CRASH,
+    LEFT_PIPE,
+    LOST,
+    TIMEOUT,
+    Log,
+    Result,
+)
 from vs_lib.sim.metrics import compute_metrics
+from vs_lib.vehicle.autopilot import VelocityAutopilot
+from vs_lib.vehicle.commands import CtbrCommand, VelocityCommand
+from vs_lib.vehicle.plant import Quadrotor
+from vs_lib.vehicle.protocol import PlantFactory
 
 
 def _resolve_controller(controller):
-    if isinstance(controller, str):
-        from vs_lib import controllers
-        return controllers.make(controller)
-    for attr in ("reset", "update"):
-        if not callable(getattr(controller, attr, None)):
-            raise ValueError(f"controller must be a name or an object with reset(scenario) and "
-                             f"update(t, state_meas, image_meas); {type(controller).__name__} has no {attr}()")
+    if isinstance(controller, (str, ControllerSpec)):
+        return make_controller(controller)
+    check_controller(controller)
     return controller
+
+
+def _resolve_plant(plant, scenario):
+    if plant is None:
+        return Quadrotor(scenario.vehicle, physics_hz=scenario.physics_hz)
+    if not callable(plant):
+        raise ValueError(f"plant must be None or a factory plant(vehicle, physics_hz) -> Plant, "
+                         f"got {type(plant).__name__}")
+    built = plant(scenario.vehicle, scenario.physics_hz)
+    missing = [a for a in ("reset", "step", "state_floats", "p", "v", "R", "psi", "omega") if not hasattr(built, a)]
+    if missing:
+        raise ValueError(f"plant factory returned a {type(built).__name__} without {', '.join(missing)} "
+                         f"(see vs_lib.vehicle.Plant)")
+    return built
 
 
 def _wrap(a: float) -> float:
@@ -71,20 +95,26 @@ def initial_pose(scenario):
     return p, psi
 
 
-def run(scenario, controller, seed: int = 0, progress=None) -> Result:
+def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory | None = None) -> Result:
     """Fly one mission; see the module docstring for the schedule.
 
     Parameters
     ----------
     scenario : vs_lib.sim.scenarios.Scenario
-    controller : str or controller object
-        A name known to :func:`vs_lib.controllers.make` or an object with
-        ``reset`` and ``update``.
+    controller : str, ControllerSpec or Controller
+        A name or a :class:`~vs_lib.controllers.ControllerSpec` (built by
+        :func:`vs_lib.controllers.make_controller`), or any object with
+        ``reset`` and ``update`` (:class:`vs_lib.controllers.Controller`).
     seed : int
         Seeds every random draw of the mission (wind, sensor noise, frame losses).
     progress : callable, optional
         ``progress(t, t_max)`` is called about once per simulated second (and
         at the end), e.g. to move a progress bar; it must not raise.
+    plant : PlantFactory, optional
+        ``plant(scenario.vehicle, scenario.physics_hz) -> Plant`` builds the
+        vehicle's physics (:class:`vs_lib.vehicle.Plant`); default: the numpy
+        :class:`vs_lib.vehicle.Quadrotor`. RotorPy's multirotor plugs in here
+        (:class:`vs_lib.vehicle.rotorpy_plant.RotorPyPlant`).
 
     Returns
     -------
@@ -103,7 +133,7 @@ def run(scenario, controller, seed: int = 0, progress=None) -> Result:
     pipe = sc.pipeline
     wind = sc.wind.build()
     wind.reset(rng_wind)
-    quad = Quadrotor(sc.vehicle, physics_hz=sc.physics_hz)
+    quad = _resolve_plant(plant, sc)
     p0, psi0 = initial_pose(sc)
     quad.reset(p=p0, v=np.zeros(3), psi=psi0, omega=np.zeros(3))
     autopilot = VelocityAutopilot(sc.vehicle, sc.autopilot)
@@ -130,7 +160,10 @@ def run(scenario, controller, seed: int = 0, progress=None) -> Result:
         return observe_pipeline(sc.camera, p, R, a_all[lo:hi], b_all[lo:hi], pipe.D, sc.rows)
 
     if sc.vision_mode == "image":
+        # lazy: only the image mode renders and detects (scipy, about 0.3 s)
         from vs_lib.sensing.detector import DetectorParams, detect
+
+        # lazy: only the image mode renders and detects (scipy, about 0.3 s)
         from vs_lib.sensing.renderer import RenderParams, render
         render_params = sc.render if sc.render is not None else RenderParams.clean()
         detector_params = sc.detector if sc.detector is not None else DetectorParams()

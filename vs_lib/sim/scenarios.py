@@ -14,10 +14,15 @@ import math
 from vs_lib import world
 from vs_lib.model.camera import Camera
 from vs_lib.model.features import FeatureRows
-from vs_lib.world.pipeline import Pipeline
-from vs_lib.vehicle.params import QuadrotorParams
+from vs_lib.sensing.sensors import (
+    NOISE_ON_STATE,
+    CameraSensorParams,
+    MeasurementNoise,
+    StateSensorParams,
+)
 from vs_lib.vehicle.autopilot import VelocityAutopilotParams
-from vs_lib.sensing.sensors import NOISE_ON_STATE, CameraSensorParams, MeasurementNoise, StateSensorParams
+from vs_lib.vehicle.params import QuadrotorParams
+from vs_lib.world.pipeline import Pipeline
 
 
 def height_for_width(camera: Camera, D: float, rho_d: float) -> float:

@@ -21,6 +21,9 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from vs_lib import study
+from vs_lib.plots.mission import plot_features
+from vs_lib.plots.world import plot_track_3d
+from vs_lib.study.paper import REAL_CASES, SIM_CASES
 
 #: One colour per method label (the paper's legend order), the rest from the default cycle.
 METHOD_COLORS = {
@@ -148,7 +151,6 @@ def plot_feature_series(traces: dict, case: str = "", fig=None) -> Figure:
 
 def plot_paths(pipeline, traces: dict, case: str = "", fig=None) -> Figure:
     """The flown paths (seed 0) over the pipeline in 3D (:func:`vs_lib.plots.world.plot_track_3d`)."""
-    from vs_lib.plots.world import plot_track_3d
 
     if not traces:
         raise ValueError("traces is empty: nothing to plot")
@@ -216,7 +218,6 @@ def save_study_figures(out_dir, specs, outputs, dpi: int = 110) -> list[str]:
         written.append(rel)
 
     cases = list(dict.fromkeys(sp.case for sp in specs))
-    from vs_lib.study.paper import REAL_CASES, SIM_CASES
 
     sim = [c for c in cases if c in SIM_CASES]
     real = [c for c in cases if c in REAL_CASES]
@@ -254,7 +255,6 @@ def plot_mission_events(result, fig=None) -> Figure:
     result : vs_lib.sim.log.Result
     fig : matplotlib.figure.Figure, optional
     """
-    from vs_lib.plots.mission import plot_features
 
     log, m = result.log, result.metrics
     if log.t.size == 0:

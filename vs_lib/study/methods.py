@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+
+from vs_lib.controllers.ibvs_mpc import IBVSMPCParams
+from vs_lib.controllers.registry import VMPC_NAMES, ControllerSpec, names
+from vs_lib.controllers.vmpc_problem import AGGRESSIVE, CONSERVATIVE, VMPCParams
 from vs_lib.estimation.eskf import TUNING_STEP_SCALED, TUNINGS, tuning
 from vs_lib.sensing.sensors import NOISE_ON_STATE, NOISE_PLACEMENTS, MeasurementNoise
-
 
 #: Weight settings a :class:`Method` may name: Table III's two (simulation scale) and
 #: Table II(b) column R (small vehicle); None: the controller's default.
@@ -49,10 +52,9 @@ class Method:
     eskf_tuning: str | None = None
 
     def __post_init__(self):
-        from vs_lib import controllers
 
-        if self.controller not in controllers.names():
-            raise ValueError(f"Method.controller must be one of {controllers.names()}, got {self.controller!r}")
+        if self.controller not in names():
+            raise ValueError(f"Method.controller must be one of {names()}, got {self.controller!r}")
         if self.weights is not None:
             if self.weights not in WEIGHT_SETTINGS:
                 raise ValueError(f"Method.weights must be None or one of {WEIGHT_SETTINGS}, got {self.weights!r}")
@@ -85,33 +87,26 @@ class Method:
         step = 1.0 / scenario.state_sensor.rate_hz if self.controller == "eskf-pre-vmpc" else frame
         return tuning(self.eskf_tuning, step, frame)
 
-    def make_controller(self, scenario=None):
-        """A fresh controller with these settings.
+    def controller_spec(self, scenario=None) -> ControllerSpec:
+        """The :class:`~vs_lib.controllers.ControllerSpec` of these settings (build it with
+        :func:`vs_lib.controllers.make_controller`).
 
         ``scenario`` gives the rates that the ``"step-scaled"`` tuning needs
         (the other tunings and settings do not use it).
         """
-        from vs_lib import controllers
-
         if self.eskf_tuning == TUNING_STEP_SCALED and scenario is None:
-            raise ValueError("Method.make_controller: eskf_tuning='step-scaled' needs the scenario (its rates)")
+            raise ValueError("Method.controller_spec: eskf_tuning='step-scaled' needs the scenario (its rates)")
         eskf_params = self.eskf_params(scenario) if self.eskf_tuning is not None else None
-        if self.weights is None and eskf_params is None:
-            return controllers.make(self.controller)
-        if self.controller == "ibvs-mpc":
-            from vs_lib.controllers.ibvs_mpc import IBVSMPCController, IBVSMPCParams
-            from vs_lib.controllers.vmpc_problem import AGGRESSIVE, CONSERVATIVE
-
+        if self.controller == "ibvs-mpc" and self.weights is not None:
             phi = AGGRESSIVE if self.weights == "aggressive" else CONSERVATIVE
-            return IBVSMPCController(IBVSMPCParams(phi=phi))
-        from vs_lib.controllers.vmpc import VMPCController
-        from vs_lib.controllers.vmpc_problem import VMPCParams
-
+            return ControllerSpec(self.controller, ibvs_mpc=IBVSMPCParams(phi=phi))
+        if self.controller not in VMPC_NAMES or (self.weights is None and eskf_params is None):
+            return ControllerSpec(self.controller)
         if self.weights is None:
-            params = VMPCParams()
+            vmpc = VMPCParams()
         else:
-            params = VMPCParams.paper_real() if self.weights == "real" else VMPCParams.with_weights(self.weights)
-        return VMPCController(prediction=self.controller == "eskf-pre-vmpc", params=params, eskf_params=eskf_params)
+            vmpc = VMPCParams.paper_real() if self.weights == "real" else VMPCParams.with_weights(self.weights)
+        return ControllerSpec(self.controller, vmpc=vmpc, eskf=eskf_params)
 
 
 def with_noise(scenario, sigma2: float | None, placement: str = NOISE_ON_STATE):

@@ -51,12 +51,12 @@ least half of the seeds failed.
 from __future__ import annotations
 
 import dataclasses
-from vs_lib import study
-from vs_lib.sim import scenarios
-from vs_lib.estimation.eskf import TUNING_AUTHORS, TUNING_STEP_SCALED, TUNINGS
-from vs_lib.world.pipeline import Pipeline
-from vs_lib.sensing.sensors import NOISE_ON_STATE, NOISE_ON_STATE_AND_CHI
 
+from vs_lib import study
+from vs_lib.estimation.eskf import TUNING_AUTHORS, TUNING_STEP_SCALED, TUNINGS
+from vs_lib.sensing.sensors import NOISE_ON_STATE, NOISE_ON_STATE_AND_CHI
+from vs_lib.sim import scenarios
+from vs_lib.world.pipeline import Pipeline
 
 SIM_CASES = ("wind-free", "wind")
 

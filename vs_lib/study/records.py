@@ -8,7 +8,9 @@ import dataclasses
 import json
 import math
 import os
+
 import numpy as np
+
 from vs_lib.study.sweeps import RECORD_FIELDS, TIMING_FIELDS
 
 

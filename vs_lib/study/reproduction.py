@@ -6,10 +6,25 @@ import dataclasses
 import os
 import platform
 import time
+
 from vs_lib import study
 from vs_lib.estimation.eskf import TUNING_AUTHORS
-from vs_lib.study.verdicts import noise_sensitivity, noise_sensitivity_markdown, claims, claims_markdown, pre_to_vmpc_ratios, pre_to_vmpc_markdown
-from vs_lib.study.paper import SIM_CASES, REAL_CASES, CHI_NOISE_TAG, StudyConfig, is_paper_row, paper_study
+from vs_lib.study.paper import (
+    CHI_NOISE_TAG,
+    REAL_CASES,
+    SIM_CASES,
+    StudyConfig,
+    is_paper_row,
+    paper_study,
+)
+from vs_lib.study.verdicts import (
+    claims,
+    claims_markdown,
+    noise_sensitivity,
+    noise_sensitivity_markdown,
+    pre_to_vmpc_markdown,
+    pre_to_vmpc_ratios,
+)
 
 
 # ------------------------------------------------------------------ reproduce
@@ -163,7 +178,6 @@ def reproduce(out_dir="results", config: StudyConfig | None = None, jobs: int | 
     cl = claims(records, config.tuning)
     figs = []
     if figures:
-        from vs_lib.study import figures
         keep = [i for i, sp in enumerate(specs) if is_paper_row(sp.method, config) and sp.method.sigma2 != 0.0]
         figs = figures.save_study_figures(out_dir, [specs[i] for i in keep], [outputs[i] for i in keep])
     wall = time.perf_counter() - t0

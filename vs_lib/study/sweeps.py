@@ -23,9 +23,13 @@ import math
 import sys
 import time
 import traceback
-import numpy as np
-from vs_lib.study.methods import Method, with_noise
 
+import joblib
+import numpy as np
+
+from vs_lib import sim
+from vs_lib.controllers.registry import make_controller
+from vs_lib.study.methods import Method, with_noise
 
 #: Columns of a record, in order (the CSV header).
 RECORD_FIELDS = (
@@ -134,10 +138,9 @@ def _record(sp: RunSpec, metrics: dict | None, error: str | None = None) -> dict
 
 def run_one(sp: RunSpec) -> RunOutput:
     """Fly one spec; never raises for a failure of the run (it is in the record)."""
-    from vs_lib import sim
 
     try:
-        res = sim.run(sp.scenario, sp.method.make_controller(sp.scenario), seed=sp.seed)
+        res = sim.run(sp.scenario, make_controller(sp.method.controller_spec(sp.scenario)), seed=sp.seed)
     except Exception as exc:  # a bug or an invalid combination: recorded, not lost
         msg = f"{type(exc).__name__}: {exc}"
         print(f"run {sp.case} / {sp.method.label} / seed {sp.seed} raised:\n{traceback.format_exc()}",
@@ -208,7 +211,6 @@ def run_sweep(specs, jobs: int | None = None, client=None, progress: bool = True
     -------
     list of RunOutput
     """
-    import joblib
 
     specs = list(specs)
     for i, sp in enumerate(specs):

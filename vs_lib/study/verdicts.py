@@ -4,10 +4,22 @@ from __future__ import annotations
 
 import dataclasses
 import math
+
 from vs_lib import study
 from vs_lib.estimation.eskf import TUNINGS
 from vs_lib.sensing.sensors import NOISE_ON_STATE, NOISE_ON_STATE_AND_CHI
-from vs_lib.study.paper import SIM_CASES, NOISE_LEVELS, HEADLINE_TUNING, IBVS, IBVS_MPC, ESKF_VMPC, ESKF_PRE_VMPC, label, probe_methods, real_methods
+from vs_lib.study.paper import (
+    ESKF_PRE_VMPC,
+    ESKF_VMPC,
+    HEADLINE_TUNING,
+    IBVS,
+    IBVS_MPC,
+    NOISE_LEVELS,
+    SIM_CASES,
+    label,
+    probe_methods,
+    real_methods,
+)
 
 
 # --------------------------------------------------------------------- claims

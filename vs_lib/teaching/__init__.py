@@ -1,4 +1,8 @@
-"""Exercises with feedback for the notebooks.
-"""
+"""Exercises with feedback for the notebooks: :mod:`~vs_lib.teaching.exercises` registers them and checks answers."""
 
-from vs_lib.teaching.exercises import (NOT_ATTEMPTED, PASSED, FAILED, INSTRUCTOR_ENV, Feedback, Exercise, Wrong, REGISTRY, register, get, instructor_mode, answer, check, report, summary, session_feedback, IBVS_GAIN_SPEC, PHI_WIND_SPEC, TERRAIN_SPEC, instructor_check)
+from __future__ import annotations
+
+from vs_lib.teaching import exercises
+from vs_lib.teaching.exercises import Feedback, check, get, report, summary
+
+__all__ = ["exercises", "Feedback", "check", "get", "report", "summary"]

@@ -33,7 +33,22 @@ import math
 import os
 from typing import Any, Callable
 
+import casadi as ca
 import numpy as np
+
+from vs_lib import model, sim
+from vs_lib.controllers.ibvs import IBVSController, IBVSParams, ibvs_twist
+from vs_lib.controllers.terrain_law import TerrainLawParams
+from vs_lib.controllers.vmpc import VMPCController
+from vs_lib.controllers.vmpc_cost import vmpc_residuals
+from vs_lib.controllers.vmpc_problem import VMPCParams
+from vs_lib.estimation.eskf import C_BAR, NX_BAR, NY, eskf_step
+from vs_lib.model import state as S
+from vs_lib.model.camera import Camera
+from vs_lib.model.features import depth_from_width, line_feature, line_feature_jacobian
+from vs_lib.model.geometry import rotation_wb, skew
+from vs_lib.sim import scenarios
+from vs_lib.world.pipeline import Pipeline
 
 NOT_ATTEMPTED, PASSED, FAILED = "not attempted", "passed", "failed"
 
@@ -234,7 +249,6 @@ def _rng(key: str) -> np.random.Generator:
 
 # ------------------------------------------------------------------ exercises
 def _camera():
-    from vs_lib.model.camera import Camera
     return Camera.paper_sim()
 
 
@@ -248,7 +262,6 @@ def _eta_samples(rng, n=6):
 
 
 def _line_feature_ref(eta1, eta2):
-    from vs_lib.model.features import line_feature
     return line_feature(eta1, eta2)
 
 
@@ -281,7 +294,6 @@ register(Exercise(
 
 
 def _depth_ref(rho, D, fu):
-    from vs_lib.model.features import depth_from_width
     return depth_from_width(rho, D, fu)
 
 
@@ -304,7 +316,6 @@ register(Exercise(
 
 
 def _jac_ref(eta):
-    from vs_lib.model.features import line_feature_jacobian
     return line_feature_jacobian(eta)
 
 
@@ -341,7 +352,6 @@ def _psi_samples(rng, n=5):
 
 
 def _check_twist_map(fn):
-    from vs_lib import model
     cam = _camera()
     samples = [(psi, cam) for (psi,) in _psi_samples(_rng("twist-map"))]
     mistakes = [("the T printed in the paper (R_WB missing from the upper-right block)",
@@ -351,7 +361,6 @@ def _check_twist_map(fn):
 
 
 def _ref_twist_map():
-    from vs_lib.model.geometry import rotation_wb, skew
 
     def T(psi, camera):
         R_WB = rotation_wb(psi)
@@ -371,13 +380,11 @@ register(Exercise(
 
 
 def _check_camera_twist(fn):
-    from vs_lib import model
     cam = _camera()
     rng = _rng("camera-twist")
     samples = [(psi, rng.normal(size=6), cam) for (psi,) in _psi_samples(rng)]
     ref = lambda psi, nu, c: model.camera_twist_from_nu(psi, c) @ nu  # noqa: E731
     def no_lever_arm(psi, nu, c):
-        from vs_lib.model.geometry import rotation_wb
         R_CB = np.asarray(c.R_BC).T
         return np.r_[R_CB @ rotation_wb(psi).T @ nu[:3], R_CB @ nu[3:]]
     mistakes = [("T nu instead of T^-1 nu", lambda psi, nu, c: model.twist_map_T(psi, c) @ nu),
@@ -400,7 +407,6 @@ register(Exercise(
 
 
 def _ibvs_ref(J, e, gain, W, nu_cruise):
-    from vs_lib.controllers.ibvs import ibvs_twist
     return ibvs_twist(J, e, gain, W, nu_cruise)
 
 
@@ -444,10 +450,6 @@ IBVS_GAIN_SPEC = {"settle_s": 3.5, "band": 0.02, "max_r": 0.3}
 
 
 def _check_ibvs_gain(gain):
-    from vs_lib.sim import scenarios
-    from vs_lib import sim
-    from vs_lib.controllers.ibvs import IBVSController, IBVSParams
-    from vs_lib.world.pipeline import Pipeline
 
     g = _pair(gain, "(lambda_theta, lambda_r)")
     sc = scenarios.paper_sim(pipeline=Pipeline.straight(12.0, 1.5), start_lateral=0.3, t_max=8.0)
@@ -477,7 +479,6 @@ register(Exercise(
 
 
 def _eskf_samples(rng, n=4):
-    from vs_lib.estimation.eskf import NX_BAR, NY
     out = []
     for _ in range(n):
         A = np.eye(NX_BAR) + 0.01 * rng.normal(size=(NX_BAR, NX_BAR))
@@ -489,13 +490,11 @@ def _eskf_samples(rng, n=4):
 
 
 def _gain_ref(A, P, R, alpha):
-    from vs_lib.estimation.eskf import C_BAR
     S = C_BAR @ P @ C_BAR.T + R / (1 + alpha)
     return -A @ P @ C_BAR.T @ np.linalg.inv(S)
 
 
 def _check_kalman_gain(fn):
-    from vs_lib.estimation.eskf import C_BAR, eskf_step
     samples = _eskf_samples(_rng("kalman-gain"))
 
     def ref(A, P, R, alpha):       # the library's gain, from one step of eskf_step
@@ -519,14 +518,12 @@ register(Exercise(
 
 
 def _cov_ref(A, P, R, alpha):
-    from vs_lib.estimation.eskf import C_BAR
     K = _gain_ref(A, P, R, alpha)
     AKC = A + K @ C_BAR
     return (1 + alpha) * AKC @ P @ AKC.T + K @ R @ K.T
 
 
 def _check_covariance(fn):
-    from vs_lib.estimation.eskf import C_BAR, eskf_step
     samples = _eskf_samples(_rng("covariance-update"))
 
     def ref(A, P, R, alpha):
@@ -601,7 +598,6 @@ register(Exercise(
 
 
 def _stage_ref(x, u, p, phi, psi, psi_c, m):
-    from vs_lib.model import state as S
     g = 9.81
     v_h = math.cos(x[S.ALPHA]) * x[S.VX] + math.sin(x[S.ALPHA]) * x[S.VY]
     e = np.array([x[S.THETA] - math.pi / 2, x[S.R], v_h - p[7], x[S.VZ] - p[8]])
@@ -610,11 +606,7 @@ def _stage_ref(x, u, p, phi, psi, psi_c, m):
 
 
 def _check_stage_cost(fn):
-    import casadi as ca
 
-    from vs_lib.sim import scenarios
-    from vs_lib.model import state as S
-    from vs_lib.controllers.vmpc_problem import VMPCParams, vmpc_residuals
     rng = _rng("vmpc-stage-cost")
     sc = scenarios.paper_sim()
     m = sc.vehicle.mass
@@ -662,11 +654,6 @@ PHI_WIND_SPEC = {"rmse_r": 0.016, "rmse_theta": 0.005, "from_s": 4.0}
 
 
 def _check_phi_wind(phi):
-    from vs_lib.sim import scenarios
-    from vs_lib import sim
-    from vs_lib.world.pipeline import Pipeline
-    from vs_lib.controllers.vmpc import VMPCController
-    from vs_lib.controllers.vmpc_problem import VMPCParams
 
     ph = _pair(phi, "(phi_theta, phi_r)")
     params = _build(VMPCParams, phi=(*ph, 0.01, 1.0))
@@ -719,12 +706,6 @@ TERRAIN_SPEC = {"band": 0.03}
 
 
 def _check_terrain_gains(gains):
-    from vs_lib.sim import scenarios
-    from vs_lib import sim
-    from vs_lib.world.pipeline import Pipeline
-    from vs_lib.controllers.terrain_law import TerrainLawParams
-    from vs_lib.controllers.vmpc import VMPCController
-    from vs_lib.controllers.vmpc_problem import VMPCParams
 
     k1, k2 = _pair(gains, "(k1, k2)")
     law = _build(TerrainLawParams, k1=k1, k2=k2, c_v=240.0)

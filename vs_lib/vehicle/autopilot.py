@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+
 import numpy as np
+
 from vs_lib.model.unified import GRAVITY
+from vs_lib.vehicle.params import QuadrotorParams, _check_scalar, _check_vec3, _floats3
 from vs_lib.vehicle.plant import _wrap_pi
-from vs_lib.vehicle.params import _check_scalar, _check_vec3, _floats3, QuadrotorParams
 
 
 # --------------------------------------------------------------------------- velocity autopilot

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import math
+
 import numpy as np
-from vs_lib.vehicle.params import ROTOR_YAW_SIGN, _floats3, QuadrotorParams
+
+from vs_lib.vehicle.params import ROTOR_YAW_SIGN, QuadrotorParams, _floats3
 
 
 # --------------------------------------------------------------------------- mixer

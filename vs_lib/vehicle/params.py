@@ -40,9 +40,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numpy as np
-from vs_lib.model.unified import GRAVITY
 
+import numpy as np
+
+from vs_lib.model.unified import GRAVITY
 
 #: Rotor positions in B (4, 3) per unit of ``arm_length / sqrt(2)``, see the module docstring.
 ROTOR_LAYOUT = ((1.0, -1.0, 0.0), (-1.0, 1.0, 0.0), (1.0, 1.0, 0.0), (-1.0, -1.0, 0.0))

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import math
+
 import numpy as np
+
 from vs_lib.model.geometry import euler_from_rotation
 from vs_lib.model.unified import GRAVITY
 from vs_lib.vehicle.mixer import _mix
-from vs_lib.vehicle.params import _check_scalar, QuadrotorParams
+from vs_lib.vehicle.params import QuadrotorParams, _check_scalar
 
 
 def _wrap_pi(a: float) -> float:

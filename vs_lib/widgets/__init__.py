@@ -1,11 +1,24 @@
-"""Interactive panels for the notebooks: a panel base with the output helpers, then one module per panel.
+"""Interactive panels for the notebooks: the output helpers of :mod:`~vs_lib.widgets.base`, then one module per panel.
+
+Panels: :func:`camera_panel` (the camera and the line feature),
+:func:`simulator_panel` (a short mission), :mod:`~vs_lib.widgets.control`
+(IBVS and IBVS-MPC), :mod:`~vs_lib.widgets.estimation` (the ESKF),
+:mod:`~vs_lib.widgets.vmpc` (the VMPC), :mod:`~vs_lib.widgets.vision` (the
+renderer and the detector) and :mod:`~vs_lib.widgets.studio` (the design
+studio: the whole loop, and an A/B comparison).
 """
 
-from vs_lib.widgets.base import (png_output, text_output, table_output, mission_rows, show_error, float_slider, PanelDisplay)
-from vs_lib.widgets.camera import (DEFAULT_D, DEFAULT_HEIGHT, CameraPanel, camera_panel)
-from vs_lib.widgets.control import (CONTROLLERS, BaselinePanel, baseline_panel)
-from vs_lib.widgets.estimation import (EskfPanel, eskf_panel)
-from vs_lib.widgets.simulator import (PANEL_WIND_VARIANCE, PANEL_WIND_CORRELATION_S, SimulatorPanel, simulator_panel)
-from vs_lib.widgets.studio import (METHODS, default_scenario, StudioConfig, get_path, replace_path, CONTROLS, COMPARE_KEYS, apply_control, mission_figure, MissionPanel, compare_figure, ComparePanel, mission_panel, compare_panel)
-from vs_lib.widgets.vision import (SLIDERS, VisionPanel, vision_panel)
-from vs_lib.widgets.vmpc import (PANEL_PIPE_LENGTH, VmpcPanel, vmpc_panel)
+from __future__ import annotations
+
+from vs_lib.widgets import base, camera, control, estimation, simulator, studio, vision, vmpc
+from vs_lib.widgets.camera import camera_panel
+from vs_lib.widgets.control import baseline_panel
+from vs_lib.widgets.estimation import eskf_panel
+from vs_lib.widgets.simulator import simulator_panel
+from vs_lib.widgets.studio import compare_panel, mission_panel
+from vs_lib.widgets.vision import vision_panel
+from vs_lib.widgets.vmpc import vmpc_panel
+
+__all__ = ["base", "camera", "control", "estimation", "simulator", "studio", "vision", "vmpc", "camera_panel",
+           "baseline_panel", "eskf_panel", "simulator_panel", "compare_panel", "mission_panel", "vision_panel",
+           "vmpc_panel"]

@@ -10,16 +10,18 @@ from __future__ import annotations
 import functools
 import html
 import math
+
 import ipywidgets as ipw
 import numpy as np
 from matplotlib.figure import Figure
+
 from vs_lib.model.camera import Camera
 from vs_lib.model.features import FeatureRows
 from vs_lib.model.geometry import rotation_wb
 from vs_lib.plots.camera_view import draw_camera_view
 from vs_lib.sensing.silhouette import PipeView, observe_cylinder
-from vs_lib.widgets.base import (PanelDisplay, float_slider, show_error, png_output as _png_output)
-
+from vs_lib.widgets.base import PanelDisplay, float_slider, show_error
+from vs_lib.widgets.base import png_output as _png_output
 
 #: Pipe diameter of the paper's simulation, m (Table II, S).
 DEFAULT_D = 1.5

@@ -16,13 +16,20 @@ import math
 import ipywidgets as ipw
 from matplotlib.figure import Figure
 
-from vs_lib.sim import scenarios
 from vs_lib import sim
 from vs_lib.controllers.ibvs import IBVSController, IBVSParams
 from vs_lib.controllers.ibvs_mpc import IBVSMPCController, IBVSMPCParams
-from vs_lib.plots.mission import plot_features
 from vs_lib.plots.control import plot_commands
-from vs_lib.widgets.base import (PanelDisplay, float_slider, show_error, mission_rows, png_output as _png_output, table_output)
+from vs_lib.plots.mission import plot_features
+from vs_lib.sim import scenarios
+from vs_lib.widgets.base import (
+    PanelDisplay,
+    float_slider,
+    mission_rows,
+    show_error,
+    table_output,
+)
+from vs_lib.widgets.base import png_output as _png_output
 
 #: Controllers of the dropdown.
 CONTROLLERS = ("ibvs", "ibvs-mpc")

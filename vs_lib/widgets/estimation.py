@@ -16,14 +16,16 @@ import math
 import ipywidgets as ipw
 from matplotlib.figure import Figure
 
-from vs_lib.sim import scenarios
 from vs_lib import sim
-from vs_lib.estimation.eskf import ESKFParams
-from vs_lib.sensing.sensors import NOISE_ON_STATE, NOISE_PLACEMENTS
-from vs_lib.estimation.feature_estimator import MODES
+from vs_lib.analysis.errors import estimate_rmse
 from vs_lib.controllers.ground_truth import EstimatingTruthController
-from vs_lib.plots.estimation import estimate_rmse, plot_disturbance, plot_estimate
-from vs_lib.widgets.base import PanelDisplay, float_slider, show_error, png_output as _png_output
+from vs_lib.estimation.eskf import ESKFParams
+from vs_lib.estimation.feature_estimator import MODES
+from vs_lib.plots.estimation import plot_disturbance, plot_estimate
+from vs_lib.sensing.sensors import NOISE_ON_STATE, NOISE_PLACEMENTS
+from vs_lib.sim import scenarios
+from vs_lib.widgets.base import PanelDisplay, float_slider, show_error
+from vs_lib.widgets.base import png_output as _png_output
 
 
 class EskfPanel(PanelDisplay):
@@ -70,8 +72,8 @@ class EskfPanel(PanelDisplay):
         The tuning of the last run (None if it could not be built).
     result : vs_lib.sim.log.Result or None
         The last successful run; None after a failed one.
-    rmse : dict or None
-        :func:`vs_lib.plots.estimation.estimate_rmse` of the last run.
+    rmse : vs_lib.analysis.EstimateRMSE or None
+        :func:`vs_lib.analysis.estimate_rmse` of the last run.
     error : str or None
         The message of the last failed run; None when it ran.
     widget : ipywidgets.VBox
@@ -165,7 +167,7 @@ class EskfPanel(PanelDisplay):
         self._draw(sc, res, mode)
         m = res.metrics
         self.message.value = (f"{html.escape(mode)}: RMSE of chi_hat against the true chi: "
-                              f"theta {rmse['theta']:.4f} rad, r {rmse['r']:.4f} over {rmse['n']} ticks "
+                              f"theta {rmse.theta:.4f} rad, r {rmse.r:.4f} over {rmse.n} ticks "
                               f"({m['sim_time_s']:.1f} s simulated in {m['wall_time_s']:.2f} s)")
         return res
 
@@ -180,8 +182,8 @@ class EskfPanel(PanelDisplay):
         a_r.set_xlabel("")
         band = "no filter, no band" if mode == "hold" else "estimate ±2σ from P"
         a_th.set_title(f"{mode} on {sc.name}, camera {sc.camera_sensor.rate_hz:g} Hz: {band}", fontsize=10)
-        self.output.outputs = (_png_output(fig, f"{mode}: RMSE theta {self.rmse['theta']:.4f} rad, "
-                                                f"r {self.rmse['r']:.4f}"),)
+        self.output.outputs = (_png_output(fig, f"{mode}: RMSE theta {self.rmse.theta:.4f} rad, "
+                                                f"r {self.rmse.r:.4f}"),)
 
     # --------------------------------------------------------------- display
 

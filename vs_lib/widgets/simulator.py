@@ -4,16 +4,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
+
 import ipywidgets as ipw
 import numpy as np
 from matplotlib.figure import Figure
-from vs_lib.sim import scenarios
-from vs_lib import sim
-from vs_lib import world
+
+from vs_lib import sim, world
 from vs_lib.plots.mission import plot_features
 from vs_lib.plots.world import plot_track_top
-from vs_lib.widgets.base import (PanelDisplay, float_slider, show_error, png_output as _png_output, table_output)
-
+from vs_lib.sim import scenarios
+from vs_lib.widgets.base import PanelDisplay, float_slider, show_error, table_output
+from vs_lib.widgets.base import png_output as _png_output
 
 # ---------------------------------------------------------------------------
 # Simulator panel: fly the ground-truth controller under wind and imperfect sensing

@@ -34,14 +34,25 @@ import ipywidgets as ipw
 import numpy as np
 from matplotlib.figure import Figure
 
-from vs_lib.sim import scenarios
 from vs_lib import sim
+from vs_lib.controllers.registry import VMPC_NAMES, ControllerSpec, make_controller
+from vs_lib.controllers.vmpc_problem import VMPCParams, input_bounds
 from vs_lib.estimation.eskf import ESKFParams
 from vs_lib.model.unified import GRAVITY
-from vs_lib.widgets.base import PanelDisplay, mission_rows, png_output, show_error, table_output
-from vs_lib.world.pipeline import Pipeline
+from vs_lib.plots.control import plot_path_over_pipe
+from vs_lib.plots.prediction import draw_midlines
+from vs_lib.plots.vmpc import plot_inputs, plot_solve_times_over_t
+from vs_lib.plots.world import plot_track_top
 from vs_lib.sensing.sensors import NOISE_PLACEMENTS
-from vs_lib.controllers.vmpc_problem import VMPCParams
+from vs_lib.sim import scenarios
+from vs_lib.widgets.base import (
+    PanelDisplay,
+    mission_rows,
+    png_output,
+    show_error,
+    table_output,
+)
+from vs_lib.world.pipeline import Pipeline
 from vs_lib.world.wind import GaussianGust, NoWindParams
 
 #: Methods the studio can fly (names of vs_lib.controllers).
@@ -84,18 +95,15 @@ class StudioConfig:
         if not (isinstance(self.seed, (int, np.integer)) and self.seed >= 0):
             raise ValueError(f"StudioConfig.seed must be an integer >= 0, got {self.seed!r}")
 
-    def controller(self):
-        """A fresh controller for :attr:`method` with these parameters."""
-        if self.method in ("eskf-pre-vmpc", "eskf-vmpc"):
-            from vs_lib.controllers.vmpc import VMPCController
-            return VMPCController(prediction=self.method == "eskf-pre-vmpc", params=self.vmpc,
-                                  eskf_params=self.eskf)
-        from vs_lib import controllers
-        return controllers.make(self.method)
+    def controller_spec(self) -> ControllerSpec:
+        """The :class:`~vs_lib.controllers.ControllerSpec` of :attr:`method` with these parameters."""
+        if self.method in VMPC_NAMES:
+            return ControllerSpec(self.method, vmpc=self.vmpc, eskf=self.eskf)
+        return ControllerSpec(self.method)
 
     def run(self, progress=None):
         """Fly the mission (:func:`vs_lib.sim.runner.run`)."""
-        return sim.run(self.scenario, self.controller(), seed=int(self.seed), progress=progress)
+        return sim.run(self.scenario, make_controller(self.controller_spec()), seed=int(self.seed), progress=progress)
 
 
 _PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$")
@@ -268,9 +276,6 @@ def mission_figure(config: StudioConfig, result, t_view: float | None = None) ->
     t_view : float, optional
         Time of the camera picture, s (clipped to the run; default: its end).
     """
-    from vs_lib.plots.control import plot_path_over_pipe
-    from vs_lib.plots.prediction import draw_midlines
-    from vs_lib.plots.vmpc import plot_inputs, plot_solve_times_over_t
 
     sc, log, m = config.scenario, result.log, result.metrics
     t_view = float(log.t[-1]) if t_view is None else min(max(float(t_view), 0.0), float(log.t[-1]))
@@ -305,7 +310,6 @@ def mission_figure(config: StudioConfig, result, t_view: float | None = None) ->
                   ax=a_cam, title=f"camera at t = {log.t[k]:.2f} s")
     ctrl_bounds = None
     if config.method in ("eskf-pre-vmpc", "eskf-vmpc"):
-        from vs_lib.controllers.vmpc_problem import input_bounds
         ctrl_bounds = input_bounds(config.vmpc, sc)
     plot_inputs(log, ax=[a_w, a_c], bounds=ctrl_bounds, hover_thrust=sc.vehicle.mass * GRAVITY)
     plot_solve_times_over_t(log, ax=a_ms, budget_ms=1e3 / sc.state_sensor.rate_hz)
@@ -419,7 +423,6 @@ class MissionPanel(PanelDisplay):
 
 def compare_figure(config_a, result_a, config_b, result_b) -> Figure:
     """A and B in one figure: theta(t) and r(t) overlaid, and both paths seen from above."""
-    from vs_lib.plots.world import plot_track_top
 
     fig = Figure(figsize=(13.0, 6.0), layout="constrained")
     gs = fig.add_gridspec(2, 2)

@@ -18,15 +18,15 @@ import ipywidgets as ipw
 import numpy as np
 from matplotlib.figure import Figure
 
-from vs_lib.sim import scenarios
 from vs_lib.model.camera import Camera
-from vs_lib.sensing.detector import DetectorParams, detect
 from vs_lib.model.features import FeatureRows
-from vs_lib.widgets.base import PanelDisplay, png_output, show_error
-from vs_lib.world.pipeline import Pipeline
 from vs_lib.plots.detection import draw_detection
+from vs_lib.sensing.detector import DetectorParams, detect
 from vs_lib.sensing.renderer import RenderParams, render
 from vs_lib.sensing.silhouette import observe_pipeline
+from vs_lib.sim import scenarios
+from vs_lib.widgets.base import PanelDisplay, png_output, show_error
+from vs_lib.world.pipeline import Pipeline
 
 #: Slider key -> (RenderParams field or pose name, min, max, step, label).
 SLIDERS = {

@@ -16,16 +16,23 @@ import math
 import ipywidgets as ipw
 from matplotlib.figure import Figure
 
-from vs_lib.sim import scenarios
 from vs_lib import sim
-from vs_lib.model.unified import GRAVITY
 from vs_lib.controllers.ocp import OcpOptions
-from vs_lib.widgets.base import PanelDisplay, float_slider, show_error, mission_rows, png_output, table_output
-from vs_lib.world.pipeline import Pipeline
-from vs_lib.plots.mission import plot_features
-from vs_lib.plots.vmpc import plot_inputs, plot_solve_times_over_t
 from vs_lib.controllers.vmpc import VMPCController
 from vs_lib.controllers.vmpc_problem import VMPCParams
+from vs_lib.model.unified import GRAVITY
+from vs_lib.plots.mission import plot_features
+from vs_lib.plots.vmpc import plot_inputs, plot_solve_times_over_t
+from vs_lib.sim import scenarios
+from vs_lib.widgets.base import (
+    PanelDisplay,
+    float_slider,
+    mission_rows,
+    png_output,
+    show_error,
+    table_output,
+)
+from vs_lib.world.pipeline import Pipeline
 
 #: Sideways start offset of every run, m: a visible initial error in ``r`` to correct.
 START_LATERAL = 0.3

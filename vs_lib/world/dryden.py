@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numpy as np
-from vs_lib.world.wind import _vec3, _real, _Wind
 
+import numpy as np
+
+from vs_lib.world.wind import _real, _vec3, _Wind
 
 #: One foot, m (the Dryden model is specified in feet).
 FT = 0.3048

@@ -58,6 +58,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from vs_lib.model.geometry import rotation_wb
+
 #: Largest |slope_deg| of a segment, deg (exclusive): the axis must stay closer
 #: to horizontal than vertical so that its heading is defined.
 MAX_SLOPE_DEG = 45.0
@@ -432,7 +434,6 @@ class Pipeline:
         """A body pose ``height`` m above the axis at arc length ``s``, ``lateral`` m to the left of it,
         heading along the pipe plus ``yaw_offset`` rad, tilted by ``roll`` and ``pitch`` rad (ZYX):
         ``(p_WB (3,), R_WB (3, 3))``."""
-        from vs_lib.model.geometry import rotation_wb
 
         s = float(s)
         if not (math.isfinite(s) and 0.0 <= s <= self.length):

@@ -37,6 +37,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from typing import Protocol, runtime_checkable
+
 import numpy as np
 
 
