@@ -90,3 +90,62 @@ def test_module_docstrings_point_only_into_the_repository():
 def test_no_module_over_600_lines_except_the_generated_one():
     big = {str(p.relative_to(ROOT)): n for p in _modules() if (n := len(p.read_text().splitlines())) > 600}
     assert not big, big
+
+
+#: Import name -> distribution name, where they differ or the package is not in the standard library.
+_DISTRIBUTIONS = {"numpy": "numpy", "scipy": "scipy", "sympy": "sympy", "casadi": "casadi", "control": "control",
+                  "matplotlib": "matplotlib", "ipywidgets": "ipywidgets", "joblib": "joblib", "rotorpy": "rotorpy",
+                  "distributed": "distributed", "dask": "dask"}
+
+
+def _declared():
+    import tomllib
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    name = lambda req: re.split(r"[<>=!~ \[]", req, maxsplit=1)[0].lower()  # noqa: E731
+    extras = {k: {name(r) for r in v} for k, v in project.get("optional-dependencies", {}).items()}
+    return {name(r) for r in project["dependencies"]}, extras
+
+
+def test_every_module_level_import_is_a_declared_dependency():
+    """`pip install .` must import every module; an extra's module may import that extra's packages."""
+    core, extras = _declared()
+    optional = set().union(*extras.values())
+    missing = []
+    for path in _modules():
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, ast.Import):
+                tops = [a.name.split(".")[0] for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                tops = [node.module.split(".")[0]]
+            else:
+                continue
+            for top in tops:
+                if top in sys.stdlib_module_names or top in ("vs_lib", "__future__"):
+                    continue
+                dist = _DISTRIBUTIONS.get(top)
+                assert dist is not None, f"{path.relative_to(ROOT)} imports {top}: add it to _DISTRIBUTIONS"
+                if dist not in core and dist not in optional:
+                    missing.append(f"{path.relative_to(ROOT)} imports {top} ({dist}), declared nowhere")
+                elif dist not in core:
+                    # an optional package: only a module that nothing of the core imports may use it
+                    importers = [p for p in _modules() if re.search(
+                        rf"^\s*(from|import) vs_lib\.{'.'.join(path.relative_to(PKG).with_suffix('').parts)}\b",
+                        p.read_text(), re.M)]
+                    if importers:
+                        missing.append(f"{path.relative_to(ROOT)} needs the extra with {dist} but is imported by "
+                                       f"{[str(p.relative_to(ROOT)) for p in importers]}")
+    assert not missing, missing
+
+
+def test_the_layer_contract_catches_an_import_that_runs_back_up(tmp_path):
+    """The check can fail: a copy of the package with model importing sim breaks the layers contract."""
+    import shutil
+    shutil.copytree(PKG, tmp_path / "vs_lib", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
+    state = tmp_path / "vs_lib" / "model" / "state.py"
+    state.write_text(state.read_text() + "\nfrom vs_lib.sim import runner  # an arrow back up\n")
+    exe = pathlib.Path(sys.executable).with_name("lint-imports")
+    out = subprocess.run([str(exe), "pyproject.toml", "--no-cache"], cwd=tmp_path, capture_output=True, text=True,
+                         timeout=300, env={"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin"})
+    assert out.returncode != 0, out.stdout[-3000:]
+    assert "BROKEN" in out.stdout and "vs_lib.model.state" in out.stdout, out.stdout[-3000:]

@@ -76,10 +76,7 @@ def main(argv=None) -> int:
         return 0 if ok else 1
     if ns.command == "reproduce":
         # lazy: each subcommand imports only what it runs, so `python -m vs_lib --help` answers at once
-        from vs_lib.study.paper import StudyConfig
-
-        # lazy: each subcommand imports only what it runs, so `python -m vs_lib --help` answers at once
-        from vs_lib.study.reproduction import reproduce
+        from vs_lib.study import StudyConfig, reproduce
         try:
             config = StudyConfig(quick=ns.quick, seeds=ns.seeds, weights=ns.weights, noise_for_all=ns.noise_for_all,
                                  quick_segments=ns.segments, tuning=ns.tuning, extended=ns.extended)
@@ -89,7 +86,7 @@ def main(argv=None) -> int:
         print(f"vs_lib reproduce: {config.describe()}", flush=True)
         client = None
         if ns.dask:
-            # lazy: Dask is an optional extra, needed only with --scheduler
+            # lazy: Dask is an optional extra (vs-workbook[cluster]), needed only with --dask
             from distributed import Client
             client = Client(ns.dask)
         try:
