@@ -74,7 +74,6 @@ import math
 from typing import NamedTuple
 
 import casadi as ca
-import control
 import numpy as np
 
 from vs_lib.controllers.ocp import rk4
@@ -285,6 +284,9 @@ def riccati_terminal_weight(params: VMPCParams, scenario, margin: float | None =
         raise ValueError(f"the Riccati equation needs R > 0: VMPCParams.psi and psi_c must be > 0, "
                          f"got psi={tuple(params.psi)}, psi_c={params.psi_c}")
     lin = linearize_error_dynamics(params, scenario)
+    # lazy: python-control takes seconds to import and only the Riccati terminal needs it
+    import control
+
     K_r, P_lqr, eigs = control.dlqr(lin.A_r, lin.B_r, lin.Q_r, lin.R)
     K_r, P_lqr = np.asarray(K_r, float), np.asarray(P_lqr, float)
     P_lqr = 0.5 * (P_lqr + P_lqr.T)
