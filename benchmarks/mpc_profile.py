@@ -17,12 +17,12 @@ import time
 
 import numpy as np
 
-from vs_lib.sim import scenarios
+from vs_lib.controllers.ocp import OcpOptions
+from vs_lib.controllers.vmpc import build_vmpc_ocp
+from vs_lib.controllers.vmpc_problem import VMPCParams
 from vs_lib.model import state as S
 from vs_lib.model.unified import GRAVITY
-from vs_lib.controllers.ocp import OcpOptions
-from vs_lib.controllers.vmpc_problem import VMPCParams
-from vs_lib.controllers.vmpc import build_vmpc_ocp
+from vs_lib.sim import scenarios
 
 
 class _Timed:

@@ -18,11 +18,11 @@ import statistics
 
 import numpy as np
 
-from vs_lib.sim import scenarios
 from vs_lib import sim
 from vs_lib.controllers.ocp import OcpOptions
 from vs_lib.controllers.vmpc import VMPCController
 from vs_lib.controllers.vmpc_problem import VMPCParams
+from vs_lib.sim import scenarios
 
 
 def run_once(solver: str, qp: str, t_max: float, seed: int, compile_qp: bool = False):

@@ -24,9 +24,9 @@ import argparse
 import statistics
 import time
 
-from vs_lib.vehicle.plant import Quadrotor
-from vs_lib.vehicle.params import QuadrotorParams
 from vs_lib.vehicle.autopilot import VelocityAutopilot
+from vs_lib.vehicle.params import QuadrotorParams
+from vs_lib.vehicle.plant import Quadrotor
 
 
 def hover_trivial(physics_hz: float, seconds: float) -> float:

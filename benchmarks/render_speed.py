@@ -20,12 +20,12 @@ import time
 import numpy as np
 
 from vs_lib.model.camera import Camera
-from vs_lib.sensing.detector import DetectorParams, detect
 from vs_lib.model.features import FeatureRows
 from vs_lib.model.geometry import rotation_wb
-from vs_lib.world.pipeline import Pipeline
+from vs_lib.sensing.detector import DetectorParams, detect
 from vs_lib.sensing.renderer import RenderParams, render
 from vs_lib.sim.scenarios import height_for_width
+from vs_lib.world.pipeline import Pipeline
 
 #: Desired apparent width of the pipe that sets the flying height, px (Table II).
 RHO_D = 300.0

@@ -13,8 +13,8 @@ import argparse
 import statistics
 import time
 
-from vs_lib.sim import scenarios
 from vs_lib import sim
+from vs_lib.sim import scenarios
 
 
 def main() -> None:

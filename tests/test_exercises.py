@@ -16,6 +16,7 @@ from vs_lib import model
 from vs_lib.estimation.eskf import C_BAR
 from vs_lib.model import state as S
 from vs_lib.teaching import exercises as ex
+from vs_lib.teaching import nb02_model, nb04_ibvs, nb05_eskf, nb07_vmpc
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -32,34 +33,36 @@ WRONG = [
     ("line-feature", lambda a, b: _lf(a, b) * [1.0, -1.0], ["entry 2", "r with the wrong sign"]),
     ("depth-from-width", lambda rho, D, fu: D / rho, ["got", "expected", "focal length left out"]),
     ("depth-from-width", lambda rho, D, fu: fu * 1000 * D / rho, ["millimetres"]),
-    ("chi-jacobian", lambda eta: ex._jac_ref(eta).T, ["shape (4, 2)", "transpose"]),
-    ("chi-jacobian", lambda eta: -ex._jac_ref(eta), ["row 1, column 1", "opposite sign"]),
+    ("chi-jacobian", lambda eta: nb02_model._jac_ref(eta).T, ["shape (4, 2)", "transpose"]),
+    ("chi-jacobian", lambda eta: -nb02_model._jac_ref(eta), ["row 1, column 1", "opposite sign"]),
     ("twist-map", lambda psi, cam: model.twist_map_T_paper(psi, cam), ["row 1, column 4", "printed in the paper"]),
     ("twist-map", lambda psi, cam: model.twist_map_T(psi, cam).T, ["row", "column"]),
     ("camera-twist", lambda psi, nu, cam: model.twist_map_T(psi, cam) @ nu, ["entry", "T nu instead of T^-1 nu"]),
     ("camera-twist", lambda psi, nu, cam: ex.REGISTRY["camera-twist"].reference()(psi, nu, cam) * 2, ["entry 1"]),
     ("ibvs-law", lambda J, e, g, W, n: -np.linalg.pinv(J) @ (g @ e) + (np.eye(6) - np.linalg.pinv(J) @ J) @ n,
      ["entry", "unweighted pseudo-inverse"]),
-    ("ibvs-law", lambda J, e, g, W, n: ex._ibvs_ref(J, -e, g, W, n), ["+ instead of -"]),
-    ("ibvs-law", lambda J, e, g, W, n: ex._ibvs_ref(J, e, g, W, 0 * n), ["null-space"]),
+    ("ibvs-law", lambda J, e, g, W, n: nb04_ibvs._ibvs_ref(J, -e, g, W, n), ["+ instead of -"]),
+    ("ibvs-law", lambda J, e, g, W, n: nb04_ibvs._ibvs_ref(J, e, g, W, 0 * n), ["null-space"]),
     ("ibvs-gain", (0.1, 0.1), ["settled", "too low"]),
     ("ibvs-gain", (2.0, 2.0), ["too high"]),
     ("ibvs-gain", (-1.0, 1.0), ["IBVSParams refused it", "gain"]),
-    ("kalman-gain", lambda A, P, R, a: ex._gain_ref(A, P, R, 0.0), ["row", "R instead of R / (1 + alpha)"]),
-    ("kalman-gain", lambda A, P, R, a: -ex._gain_ref(A, P, R, a), ["+A instead of -A"]),
-    ("kalman-gain", lambda A, P, R, a: ex._gain_ref(A, P, R, a).T, ["shape (5, 10)", "transpose"]),
-    ("covariance-update", lambda A, P, R, a: ex._cov_ref(A, P, R, 0.0) if a > 0 else 2 * ex._cov_ref(A, P, R, a),
+    ("kalman-gain", lambda A, P, R, a: nb05_eskf._gain_ref(A, P, R, 0.0), ["row", "R instead of R / (1 + alpha)"]),
+    ("kalman-gain", lambda A, P, R, a: -nb05_eskf._gain_ref(A, P, R, a), ["+A instead of -A"]),
+    ("kalman-gain", lambda A, P, R, a: nb05_eskf._gain_ref(A, P, R, a).T, ["shape (5, 10)", "transpose"]),
+    ("covariance-update",
+     lambda A, P, R, a: nb05_eskf._cov_ref(A, P, R, 0.0) if a > 0 else 2 * nb05_eskf._cov_ref(A, P, R, a),
      ["row 1, column 1"]),
-    ("covariance-update", lambda A, P, R, a: (1 + a) * (A + ex._gain_ref(A, P, R, a) @ C_BAR) @ P
-     @ (A + ex._gain_ref(A, P, R, a) @ C_BAR).T, ["K R K^T term left out"]),
+    ("covariance-update", lambda A, P, R, a: (1 + a) * (A + nb05_eskf._gain_ref(A, P, R, a) @ C_BAR) @ P
+     @ (A + nb05_eskf._gain_ref(A, P, R, a) @ C_BAR).T, ["K R K^T term left out"]),
     ("prediction-step", lambda c, J, n, t: np.asarray(c) + t * (J @ np.r_[n[3:], n[:3]]), ["nu ordered [omega; v]"]),
     ("prediction-step", lambda c, J, n, t: np.asarray(c) + J @ n, ["step T_s left out"]),
     ("measurement-noise", lambda f, R0, R1: np.diag(R1 if f else R0), ["R0 and R1 swapped"]),
     ("measurement-noise", lambda f, R0, R1: np.asarray(R0 if f else R1), ["shape (5,)"]),
-    ("vmpc-stage-cost", lambda x, u, p, phi, psi, pc, m: ex._stage_ref(np.r_[x[:S.ALPHA], 0.0, x[S.ALPHA + 1:]],
-                                                                     u, p, phi, psi, pc, m),
+    ("vmpc-stage-cost", lambda x, u, p, phi, psi, pc, m: nb07_vmpc._stage_ref(np.r_[x[:S.ALPHA], 0.0, x[S.ALPHA + 1:]],
+                                                                            u, p, phi, psi, pc, m),
      ["the value", "heading alpha ignored"]),
-    ("vmpc-stage-cost", lambda x, u, p, phi, psi, pc, m: 0.5 * ex._stage_ref(x, u, p, phi, psi, pc, m), ["got"]),
+    ("vmpc-stage-cost", lambda x, u, p, phi, psi, pc, m: 0.5 * nb07_vmpc._stage_ref(x, u, p, phi, psi, pc, m),
+     ["got"]),
     ("tune-phi-wind", (0.05, 0.05), ["RMSE of r", "spec"]),
     ("tune-phi-wind", (0.2, -1.0), ["VMPCParams refused it", "phi"]),
     ("terrain-law", lambda r, rf, rd, v, k1, k2, cv: -k1 * (1 / rd - 1 / r) + k2 * (rf - r) / cv * v,
