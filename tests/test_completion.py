@@ -45,13 +45,13 @@ def test_the_time_off_the_pipe_adds_up_over_episodes():
 
 
 def test_the_clock_validates_its_inputs():
-    with pytest.raises(ValueError, match="half_width_m must be a finite number > 0, got -1"):
+    with pytest.raises(ValueError, match=r"OffPipeClock.half_width_m must be a finite number in \(0, inf\) m, got -1"):
         OffPipeClock(-1, 1.0, DT)
-    with pytest.raises(ValueError, match="limit_s must be a finite number > 0"):
+    with pytest.raises(ValueError, match=r"OffPipeClock.limit_s must be a finite number in \(0, inf\) s, got 0.0"):
         OffPipeClock(HALF, 0.0, DT)
     with pytest.raises(ValueError, match="lateral_m must be a finite 1-D array"):
         off_pipe_outcome([0.1, float("nan")], HALF, DT)
-    with pytest.raises(ValueError, match="Scenario.max_off_pipe_s must be > 0 s"):
+    with pytest.raises(ValueError, match=r"Scenario.max_off_pipe_s must be a finite number in \(0, inf\) s, got 0.0"):
         scenarios.paper_sim(max_off_pipe_s=0.0)
 
 

@@ -194,7 +194,8 @@ def test_step_scaled_states_the_noise_per_unit_time():
     assert eskf.tuning("authors", ts, frame) == eskf.ESKFParams.authors()
     with pytest.raises(ValueError, match="step_s must be <= frame_period_s"):
         eskf.ESKFParams.step_scaled(0.1, frame)
-    with pytest.raises(ValueError, match="frame_period_s must be > 0 s"):
+    with pytest.raises(ValueError,
+                       match=r"ESKFParams.step_scaled.frame_period_s must be a finite number in \(0, inf\) s, got 0.0"):
         eskf.ESKFParams.step_scaled(ts, 0.0)
     with pytest.raises(ValueError, match="ESKF tuning must be one of"):
         eskf.tuning("tuned", ts, frame)

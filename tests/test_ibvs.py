@@ -83,7 +83,7 @@ def test_ibvs_completes_a_straight_pipe():
     (dict(gain=(0.5,)), "gain must be two rates > 0"),
     (dict(W=(1, 1, 1, 50, 50)), "W must be six diagonal weights > 0"),
     (dict(W=(1, 1, 1, 0, 50, 1)), "W must be six diagonal weights > 0"),
-    (dict(max_speed=0.0), "max_speed must be > 0"),
+    (dict(max_speed=0.0), r"IBVSParams.max_speed must be a finite number in \(0, inf\) m/s, got 0.0"),
 ])
 def test_invalid_ibvs_parameters(kw, match):
     with pytest.raises(ValueError, match=match):
@@ -91,9 +91,9 @@ def test_invalid_ibvs_parameters(kw, match):
 
 
 def test_invalid_terrain_gains():
-    with pytest.raises(ValueError, match="TerrainLawParams.k1 must be >= 0"):
+    with pytest.raises(ValueError, match=r"TerrainLawParams.k1 must be a finite number in \[0, inf\) px m/s, got -1.0"):
         TerrainLawParams(k1=-1.0)
-    with pytest.raises(ValueError, match="TerrainLawParams.c_v must be > 0 px"):
+    with pytest.raises(ValueError, match=r"TerrainLawParams.c_v must be a finite number in \(0, inf\) px, got 0.0"):
         TerrainLawParams(c_v=0.0)
 
 

@@ -77,7 +77,7 @@ def test_invalid_weights(kw, match):
 
 
 @pytest.mark.parametrize("kw,match", [(dict(N=0), "N must be a whole number >= 1"),
-                                      (dict(tp=0.0), "tp must be > 0 s"),
+                                      (dict(tp=0.0), r"OcpOptions.tp must be a finite number in \(0, inf\) s, got 0.0"),
                                       (dict(solver="acados"), "solver must be")])
 def test_invalid_ocp_options(kw, match):
     with pytest.raises(ValueError, match=match):

@@ -272,7 +272,7 @@ def test_line_feature_rejects_bad_shapes():
 
 @pytest.mark.parametrize("rho", [0.0, -3.0, math.nan])
 def test_depth_from_width_rejects_non_positive_width(rho):
-    with pytest.raises(ValueError, match="rho must be a finite number > 0 px"):
+    with pytest.raises(ValueError, match=r"depth_from_width.rho must be a finite number in \(0, inf\) px"):
         features.depth_from_width(rho, 1.5, 454.68)
 
 
@@ -290,14 +290,14 @@ def test_camera_rejects_principal_point_outside_the_image(cu, cv, field):
 
 
 def test_camera_rejects_bad_focal_length():
-    with pytest.raises(ValueError, match="Camera.fu must be a focal length > 0 px"):
+    with pytest.raises(ValueError, match=r"Camera.fu must be a finite focal length in \(0, inf\) px, got 0"):
         Camera(fu=0, fv=400, cu=320, cv=240, width=640, height=480)
 
 
 def test_model_rejects_bad_depths_and_shapes(params):
     with pytest.raises(ValueError, match="depths"):
         model.image_jacobian([0, 0.1, 0, -0.1], [2.0, -1.0], np.zeros(3), params.camera)
-    with pytest.raises(ValueError, match=r"x \(state\) must have shape \(8,\)"):
+    with pytest.raises(ValueError, match=r"x \(state\) must be an array of shape \(8,\), got shape"):
         model.unified_dynamics(np.zeros(7), np.zeros(4), None, params)
     with pytest.raises(ValueError, match="ModelParams.mass"):
         model.ModelParams(mass=-1, camera=params.camera, y1=0, y2=-0.4, z1=2, z2=2)

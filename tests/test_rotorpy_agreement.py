@@ -7,7 +7,8 @@ thrust ``k_eta omega^2``. Its ``cmd_ctbr`` abstraction (collective thrust +
 body rates) runs a P rate loop ``M = J k_w (omega_cmd - omega)`` once per
 step and allocates through the inverse of its allocation matrix.
 
-Mapping (``QuadrotorParams.iris()`` -> RotorPy ``quad_params``):
+Mapping (``QuadrotorParams.iris()`` -> RotorPy ``quad_params``, by
+:func:`vs_lib.vehicle.rotorpy_plant.rotorpy_quad_params`):
 
 * mass, ``Ixx, Iyy, Izz`` as is, products of inertia 0;
 * rotor positions and yaw signs from :data:`vs_lib.vehicle.params.ROTOR_LAYOUT` /
@@ -66,33 +67,14 @@ from rotorpy.vehicles import multirotor
 from scipy.spatial.transform import Rotation
 
 from vs_lib.model.geometry import euler_from_rotation
-from vs_lib.vehicle.params import ROTOR_YAW_SIGN, QuadrotorParams
+from vs_lib.vehicle.params import QuadrotorParams
 from vs_lib.vehicle.plant import Quadrotor
+from vs_lib.vehicle.rotorpy_plant import IRIS_K_ETA, rotorpy_quad_params
 
 HZ = 500.0
 DT = 1.0 / HZ
-K_ETA = 5.84e-6          # Iris motorConstant, N/(rad/s)^2
+K_ETA = IRIS_K_ETA       # Iris motorConstant, N/(rad/s)^2
 T_END = 3.2
-
-
-def _rotorpy_params(P: QuadrotorParams, rotor_drag: bool) -> dict:
-    w_hover = math.sqrt(P.weight / 4 / K_ETA)
-    pos = P.rotor_positions
-    return {
-        "mass": P.mass, "Ixx": P.inertia[0], "Iyy": P.inertia[1], "Izz": P.inertia[2],
-        "Ixy": 0.0, "Ixz": 0.0, "Iyz": 0.0,
-        "num_rotors": 4, "rotor_pos": {f"r{i + 1}": pos[i] for i in range(4)},
-        "rotor_directions": np.array(ROTOR_YAW_SIGN), "rI": np.zeros(3),
-        "c_Dx": 0.0, "c_Dy": 0.0, "c_Dz": 0.0,
-        "k_eta": K_ETA, "k_m": P.yaw_moment_coeff * K_ETA,
-        "k_d": P.drag_coeff[0] / (4 * w_hover) if rotor_drag else 0.0,
-        "k_z": P.drag_coeff[2] / (4 * w_hover) if rotor_drag else 0.0,
-        "k_h": 0.0, "k_flap": 0.0,
-        "tau_m": P.motor_tau,
-        "rotor_speed_min": 0.0, "rotor_speed_max": math.sqrt(P.rotor_thrust_max / K_ETA),
-        "motor_noise_std": 0.0,
-        "k_w": np.array(P.rate_kp),
-    }
 
 
 def _command(t: float, weight: float):
@@ -111,8 +93,8 @@ def _fly_both(P: QuadrotorParams, rotor_drag: bool, wind=(0.0, 0.0, 0.0)):
     w_hover = math.sqrt(P.weight / 4 / K_ETA)
     x0 = {"x": np.zeros(3), "v": np.zeros(3), "q": np.array([0.0, 0.0, 0.0, 1.0]), "w": np.zeros(3),
           "wind": np.array(wind, dtype=float), "rotor_speeds": np.full(4, w_hover)}
-    rp = multirotor.Multirotor(_rotorpy_params(P, rotor_drag), initial_state=x0, control_abstraction="cmd_ctbr",
-                               aero=rotor_drag, enable_ground=False,
+    rp = multirotor.Multirotor(rotorpy_quad_params(P, K_ETA, rotor_drag), initial_state=x0,
+                               control_abstraction="cmd_ctbr", aero=rotor_drag, enable_ground=False,
                                integrator_kwargs={"method": "RK45", "rtol": 1e-9, "atol": 1e-11})
     ours = Quadrotor(P, HZ)
     state = {k: np.array(v, dtype=float) for k, v in x0.items()}

@@ -252,7 +252,7 @@ def test_added_noise_adds_to_a_sensors_own_noise():
     _, camera = MeasurementNoise(0.01, NOISE_ON_STATE_AND_CHI).apply(StateSensorParams(), own)
     assert camera.sigma2_chi == pytest.approx(0.011)
     assert MeasurementNoise(0.0, NOISE_ON_STATE_AND_CHI).apply(StateSensorParams(), own)[1] is own
-    with pytest.raises(ValueError, match=r"MeasurementNoise.sigma2 must be a variance >= 0, got -0.1"):
+    with pytest.raises(ValueError, match=r"MeasurementNoise.sigma2 must be a finite variance in \[0, inf\), got -0.1"):
         MeasurementNoise(-0.1)
     with pytest.raises(ValueError, match="MeasurementNoise.placement must be one of"):
         MeasurementNoise(0.01, "chi")

@@ -115,7 +115,7 @@ def test_unknown_controller_name():
     (dict(state_sensor=StateSensorParams(rate_hz=1000.0), physics_hz=500.0), "must be >= the state"),
     (dict(camera_sensor=CameraSensorParams(rate_hz=200.0)), "camera_sensor.rate_hz"),
     (dict(state_sensor=StateSensorParams(rate_hz=70.0)), "integer multiple"),
-    (dict(v_hd=-0.5), "Scenario.v_hd must be > 0 m/s"),
+    (dict(v_hd=-0.5), r"Scenario.v_hd must be a finite number in \(0, inf\) m/s, got -0.5"),
     (dict(start_height=0.5), "Scenario.start_height must be above the pipe top"),
 ])
 def test_scenario_validation(change, field):

@@ -115,8 +115,8 @@ def test_eskf_pre_vmpc_completes_a_straight_pipe(scenario):
     (dict(psi=(0.05, 0.05)), "psi must be 3 diagonal weights"),
     (dict(w_max=(1.0, 0.0, 1.0)), "w_max must be three rate bounds > 0"),
     (dict(c_min_g=1.2), "thrust bounds"),
-    (dict(max_hold_s=0.0), "max_hold_s must be > 0"),
-    (dict(max_predict_s=-1.0), "max_predict_s must be > 0"),
+    (dict(max_hold_s=0.0), r"VMPCParams.max_hold_s must be a finite number in \(0, inf\) s, got 0.0"),
+    (dict(max_predict_s=-1.0), r"VMPCParams.max_predict_s must be a finite number in \(0, inf\) s, got -1.0"),
     (dict(max_failures=0), "max_failures must be an integer >= 1"),
 ])
 def test_invalid_vmpc_parameters(kw, match):

@@ -27,22 +27,12 @@ import math
 import numpy as np
 
 from vs_lib import model
+from vs_lib import validation as check
 from vs_lib.controllers.terrain_law import TerrainLawParams, vertical_velocity_reference
 from vs_lib.model.geometry import euler_rate_matrix
 from vs_lib.vehicle.commands import VelocityCommand
 
 CHI_D = np.array([math.pi / 2, 0.0])
-
-
-def _check_weights(name, w, n):
-    w = np.asarray(w, dtype=float)
-    if w.shape == (n,):
-        w = np.diag(w)
-    if w.shape != (n, n):
-        raise ValueError(f"{name} must be {n} diagonal entries or a ({n}, {n}) matrix, got shape {w.shape}")
-    if not np.all(np.isfinite(w)) or not np.allclose(w, w.T):
-        raise ValueError(f"{name} must be finite and symmetric")
-    return w
 
 
 def weighted_pseudo_inverse(J, W) -> np.ndarray:
@@ -89,10 +79,8 @@ class IBVSParams:
         w = np.asarray(self.W, dtype=float)
         if w.shape != (6,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
             raise ValueError(f"IBVSParams.W must be six diagonal weights > 0, got {self.W}")
-        for name in ("max_speed", "max_yaw_rate"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"IBVSParams.{name} must be > 0, got {v}")
+        for name, unit in (("max_speed", "m/s"), ("max_yaw_rate", "rad/s")):
+            check.positive("IBVSParams", name, getattr(self, name), unit=unit)
 
 
 class IBVSController:

@@ -22,6 +22,7 @@ import math
 import casadi as ca
 import numpy as np
 
+from vs_lib import validation as check
 from vs_lib.controllers.ibvs import CHI_D
 from vs_lib.controllers.ocp import LeastSquaresOcp, OcpOptions
 from vs_lib.controllers.terrain_law import TerrainLawParams, vertical_velocity_reference
@@ -33,16 +34,6 @@ from vs_lib.vehicle.commands import VelocityCommand
 #: Table III of the paper: (phi_theta, phi_r).
 AGGRESSIVE = (0.2, 1.0)
 CONSERVATIVE = (0.3, 0.3)
-
-
-def _diag(name, v, n, strict=False):
-    a = np.asarray(v, dtype=float)
-    if a.shape != (n,):
-        raise ValueError(f"{name} must be {n} diagonal weights, got shape {a.shape}")
-    if not np.all(np.isfinite(a)) or np.any(a < 0) or (strict and np.any(a <= 0)):
-        raise ValueError(f"{name} must be finite and {'> 0' if strict else '>= 0'} "
-                         f"(a positive {'definite' if strict else 'semi-definite'} diagonal), got {a.tolist()}")
-    return a
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,12 +67,11 @@ class IBVSMPCParams:
     max_failures: int = 5
 
     def __post_init__(self):
-        _diag("IBVSMPCParams.phi", self.phi, 2)
-        _diag("IBVSMPCParams.psi_nu", self.psi_nu, 6, strict=True)
-        for name in ("v_max", "w_max"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"IBVSMPCParams.{name} must be > 0, got {v}")
+        C = "IBVSMPCParams"
+        check.diagonal(C, "phi", self.phi, 2, what="diagonal weights")
+        check.diagonal(C, "psi_nu", self.psi_nu, 6, definite=True, what="diagonal weights")
+        for name, unit in (("v_max", "m/s"), ("w_max", "rad/s")):
+            check.positive(C, name, getattr(self, name), unit=unit)
 
 
 class IBVSMPCController:

@@ -34,6 +34,7 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
+from vs_lib import validation as check
 from vs_lib.controllers.compile_cache import compiled
 
 #: Solver modes of HPIPM's interior-point method (fastest to most robust).
@@ -85,14 +86,12 @@ class OcpOptions:
     def __post_init__(self):
         if int(self.N) != self.N or self.N < 1:
             raise ValueError(f"OcpOptions.N must be a whole number >= 1 (steps), got {self.N}")
-        if not (math.isfinite(self.tp) and self.tp > 0):
-            raise ValueError(f"OcpOptions.tp must be > 0 s, got {self.tp}")
+        check.positive("OcpOptions", "tp", self.tp, unit="s")
         if self.solver not in ("rti", "ipopt"):
             raise ValueError(f"OcpOptions.solver must be 'rti' or 'ipopt', got {self.solver!r}")
         if self.qp_solver not in ("qrqp", "osqp", "hpipm"):
             raise ValueError(f"OcpOptions.qp_solver must be 'qrqp', 'osqp' or 'hpipm', got {self.qp_solver!r}")
-        if not (math.isfinite(self.levenberg_marquardt) and self.levenberg_marquardt >= 0):
-            raise ValueError(f"OcpOptions.levenberg_marquardt must be >= 0, got {self.levenberg_marquardt}")
+        check.nonnegative("OcpOptions", "levenberg_marquardt", self.levenberg_marquardt)
         if not isinstance(self.compile_qp, bool):
             raise ValueError(f"OcpOptions.compile_qp must be True or False, got {self.compile_qp!r}")
         if self.hpipm_mode not in HPIPM_MODES:

@@ -13,7 +13,8 @@
 from __future__ import annotations
 
 import dataclasses
-import math
+
+from vs_lib import validation as check
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,14 +39,10 @@ class TerrainLawParams:
     max_vz: float = 1.0
 
     def __post_init__(self):
-        for name in ("k1", "k2"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"TerrainLawParams.{name} must be >= 0, got {v}")
+        for name, unit in (("k1", "px m/s"), ("k2", "(-)")):
+            check.nonnegative("TerrainLawParams", name, getattr(self, name), unit=unit)
         for name, unit in (("c_v", "px"), ("max_vz", "m/s")):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"TerrainLawParams.{name} must be > 0 {unit}, got {v}")
+            check.positive("TerrainLawParams", name, getattr(self, name), unit=unit)
 
     @classmethod
     def for_camera(cls, camera, **kw) -> "TerrainLawParams":

@@ -8,6 +8,7 @@ import math
 import casadi as ca
 import numpy as np
 
+from vs_lib import validation as check
 from vs_lib.controllers.ocp import OcpOptions
 from vs_lib.controllers.terrain_law import TerrainLawParams
 from vs_lib.model import _generated as gen
@@ -28,15 +29,6 @@ PAPER_REAL_PHI = (0.3, 0.1, 0.01, 0.1)
 
 #: Terminal costs of :class:`VMPCParams` (``terminal``).
 TERMINALS = ("paper", "riccati")
-
-
-def _weights(name, v, n):
-    a = np.asarray(v, dtype=float)
-    if a.shape != (n,):
-        raise ValueError(f"{name} must be {n} diagonal weights, got shape {a.shape}")
-    if not np.all(np.isfinite(a)) or np.any(a < 0):
-        raise ValueError(f"{name} must be finite and >= 0 (positive semi-definite), got {a.tolist()}")
-    return a
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,12 +87,12 @@ class VMPCParams:
     terminal_margin: float = 0.2
 
     def __post_init__(self):
-        _weights("VMPCParams.phi", self.phi, 4)
+        C = "VMPCParams"
+        check.diagonal(C, "phi", self.phi, 4, what="diagonal weights")
         if self.phi_N is not None:
-            _weights("VMPCParams.phi_N", self.phi_N, 4)
-        _weights("VMPCParams.psi", self.psi, 3)
-        if not (math.isfinite(self.psi_c) and self.psi_c >= 0):
-            raise ValueError(f"VMPCParams.psi_c must be >= 0, got {self.psi_c}")
+            check.diagonal(C, "phi_N", self.phi_N, 4, what="diagonal weights")
+        check.diagonal(C, "psi", self.psi, 3, what="diagonal weights")
+        check.nonnegative(C, "psi_c", self.psi_c)
         w = np.asarray(self.w_max, float)
         if w.shape != (3,) or np.any(w <= 0):
             raise ValueError(f"VMPCParams.w_max must be three rate bounds > 0 rad/s, got {self.w_max}")
@@ -110,14 +102,10 @@ class VMPCParams:
         if not (isinstance(self.max_failures, int) and self.max_failures >= 1):
             raise ValueError(f"VMPCParams.max_failures must be an integer >= 1, got {self.max_failures!r}")
         for name in ("max_hold_s", "max_predict_s"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"VMPCParams.{name} must be > 0, got {v!r}")
+            check.positive(C, name, getattr(self, name), unit="s", types=(int, float))
         if self.terminal not in TERMINALS:
             raise ValueError(f"VMPCParams.terminal must be one of {TERMINALS}, got {self.terminal!r}")
-        if not (isinstance(self.terminal_margin, (int, float)) and math.isfinite(self.terminal_margin)
-                and self.terminal_margin >= 0):
-            raise ValueError(f"VMPCParams.terminal_margin must be finite and >= 0, got {self.terminal_margin!r}")
+        check.nonnegative(C, "terminal_margin", self.terminal_margin, types=(int, float))
         if self.terminal == "riccati":
             if self.phi_N is not None:
                 raise ValueError("VMPCParams.phi_N is the paper terminal's weight; with terminal='riccati' "

@@ -29,6 +29,7 @@ import math
 import numpy as np
 
 from vs_lib import model
+from vs_lib import validation as check
 from vs_lib.model.features import points_from_chi
 
 NX_BAR = 10      # [chi (2); v (3); d (5)]
@@ -38,28 +39,10 @@ C_BAR = np.hstack([np.eye(NY), np.zeros((NY, NY))])
 GATE_CHI2_2DOF_999 = 13.815510557964274
 
 
-def _psd(name: str, M, n: int, strict: bool) -> np.ndarray:
-    M = np.asarray(M, dtype=float)
-    if M.shape != (n, n):
-        raise ValueError(f"{name} must have shape ({n}, {n}), got {M.shape}")
-    if not np.all(np.isfinite(M)):
-        raise ValueError(f"{name} must be finite")
-    if not np.allclose(M, M.T, atol=1e-12 * max(1.0, np.abs(M).max())):
-        raise ValueError(f"{name} must be symmetric")
-    eig = np.linalg.eigvalsh(M)
-    if strict and eig.min() <= 0:
-        raise ValueError(f"{name} must be positive definite (smallest eigenvalue {eig.min():.3g} <= 0)")
-    if not strict and eig.min() < -1e-12 * max(1.0, eig.max()):
-        raise ValueError(f"{name} must be positive semi-definite (smallest eigenvalue {eig.min():.3g} < 0)")
-    return M
-
-
 def q_matrices(q, S_k):
     """``Q1 = blkdiag(0, 4 Q_k)``, ``Q2 = blkdiag(S_k, 0)``, ``Q_k = 5 diag(q)`` (Eq. 15), each (10, 10)."""
-    q = np.asarray(q, dtype=float)
-    if q.shape != (5,) or not np.all(np.isfinite(q)) or np.any(q < 0):
-        raise ValueError(f"q must be 5 bounds on E(D_i^2) >= 0, got {q!r}")
-    S_k = _psd("S_k", S_k, 5, strict=False)
+    q = check.diagonal("", "q", q, 5, what="bounds on E(D_i^2)")
+    S_k = check.psd_matrix("", "S_k", S_k, 5)
     Q1 = np.zeros((NX_BAR, NX_BAR))
     Q1[5:, 5:] = 4.0 * 5.0 * np.diag(q)
     Q2 = np.zeros((NX_BAR, NX_BAR))
@@ -222,8 +205,7 @@ class ESKFParams:
         base : ESKFParams, optional
         """
         for name, v in (("step_s", step_s), ("frame_period_s", frame_period_s)):
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"ESKFParams.step_scaled: {name} must be > 0 s, got {v!r}")
+            check.positive("ESKFParams.step_scaled", name, v, unit="s", types=(int, float))
         if step_s > frame_period_s * (1 + 1e-9):
             raise ValueError(f"ESKFParams.step_scaled: step_s must be <= frame_period_s "
                              f"({frame_period_s:g} s), got {step_s:g} s")
@@ -235,11 +217,7 @@ class ESKFParams:
 
     def __post_init__(self):
         for name, n in (("R0", 5), ("R1", 5), ("S_k", 5), ("P0", 10), ("q", 5)):
-            v = np.asarray(getattr(self, name), dtype=float)
-            if v.shape != (n,):
-                raise ValueError(f"ESKFParams.{name} must have {n} diagonal entries, got shape {v.shape}")
-            if not np.all(np.isfinite(v)) or np.any(v < 0):
-                raise ValueError(f"ESKFParams.{name} must be finite and >= 0, got {v.tolist()}")
+            check.diagonal("ESKFParams", name, getattr(self, name), n)
         if np.any(np.asarray(self.P0) <= 0):
             raise ValueError(f"ESKFParams.P0 must be positive definite (all diagonal entries > 0), got {self.P0}")
         if np.any(np.asarray(self.R0) <= 0):

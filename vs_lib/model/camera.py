@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from vs_lib import validation as check
 from vs_lib.model.geometry import is_rotation
 
 # A downward camera whose image top points along the body x axis (forward):
@@ -49,9 +50,7 @@ class Camera:
 
     def __post_init__(self):
         for name in ("fu", "fv"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"Camera.{name} must be a focal length > 0 px, got {v}")
+            check.positive("Camera", name, getattr(self, name), unit="px", what="a finite focal length")
         for name in ("width", "height"):
             v = getattr(self, name)
             if int(v) != v or v <= 0:

@@ -13,17 +13,11 @@ import math
 
 import numpy as np
 
+from vs_lib import validation as check
 from vs_lib.model import _generated as gen
 
 #: Smallest row separation |y2 - y1| (normalized) for which chi is defined.
 MIN_ROW_SEPARATION = 1e-9
-
-
-def _point(name: str, p) -> np.ndarray:
-    a = np.asarray(p, dtype=float)
-    if a.shape != (2,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be a finite normalized image point (x, y), got {p!r}")
-    return a
 
 
 def _check_rows(y1: float, y2: float, x1: float, x2: float) -> None:
@@ -53,16 +47,15 @@ def line_feature(eta1, eta2) -> np.ndarray:
         If the points coincide or lie on one image row (theta would be 0 or pi,
         the edge of the branch).
     """
-    p1, p2 = _point("eta1", eta1), _point("eta2", eta2)
+    p1 = check.finite_array("", "eta1", eta1, (2,), what="a normalized image point (x, y)")
+    p2 = check.finite_array("", "eta2", eta2, (2,), what="a normalized image point (x, y)")
     _check_rows(p1[1], p2[1], p1[0], p2[0])
     return gen.line_feature(float(p1[0]), float(p1[1]), float(p2[0]), float(p2[1]))
 
 
 def line_feature_jacobian(eta) -> np.ndarray:
     """``J^chi_eta`` (2, 4): derivative of ``chi`` with respect to ``eta = (x1, y1, x2, y2)`` (Eq. 7)."""
-    e = np.asarray(eta, dtype=float)
-    if e.shape != (4,) or not np.all(np.isfinite(e)):
-        raise ValueError(f"eta must be a finite (x1, y1, x2, y2), got {eta!r}")
+    e = check.finite_array("", "eta", eta, (4,), what="two image points (x1, y1, x2, y2)")
     _check_rows(e[1], e[3], e[0], e[2])
     return gen.line_feature_jacobian(*map(float, e))
 
@@ -85,8 +78,7 @@ def depth_from_width(rho: float, D: float, fu: float) -> float:
         Depth along the optical axis, m.
     """
     for name, v, unit in (("rho", rho, "px"), ("D", D, "m"), ("fu", fu, "px")):
-        if not (isinstance(v, (int, float, np.floating, np.integer)) and math.isfinite(v) and v > 0):
-            raise ValueError(f"depth_from_width: {name} must be a finite number > 0 {unit}, got {v!r}")
+        check.positive("depth_from_width", name, v, unit=unit, types=check.REAL_NUMBER_TYPES)
     return float(fu) * float(D) / float(rho)
 
 
@@ -97,9 +89,7 @@ def points_from_chi(chi, y1: float, y2: float):
     -------
     (eta1, eta2) : ndarray (2,), ndarray (2,)
     """
-    c = np.asarray(chi, dtype=float)
-    if c.shape != (2,) or not np.all(np.isfinite(c)):
-        raise ValueError(f"chi must be a finite (theta, r), got {chi!r}")
+    c = check.finite_array("", "chi", chi, (2,), what="a line feature (theta, r)")
     if not (0.0 < c[0] < math.pi):
         raise ValueError(f"theta must lie in (0, pi) rad, got {c[0]}")
     e = gen.points_from_chi(float(c[0]), float(c[1]), float(y1), float(y2))

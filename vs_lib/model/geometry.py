@@ -10,21 +10,13 @@ import math
 
 import numpy as np
 
+from vs_lib import validation as check
 from vs_lib.model import _generated as gen
-
-
-def _vec(name: str, value, n: int) -> np.ndarray:
-    a = np.asarray(value, dtype=float)
-    if a.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite, got {a}")
-    return a
 
 
 def rotation_wb(psi) -> np.ndarray:
     """``R_WB`` (3, 3) from ``psi = (phi, beta, alpha)`` in rad (generated)."""
-    p = _vec("psi", psi, 3)
+    p = check.finite_array("", "psi", psi, (3,))
     return gen.rotation_wb(float(p[0]), float(p[1]), float(p[2]))
 
 
@@ -33,7 +25,7 @@ def euler_rate_matrix(psi) -> np.ndarray:
 
     Raises ``ValueError`` at |pitch| >= 89 deg, where M is (nearly) singular.
     """
-    p = _vec("psi", psi, 3)
+    p = check.finite_array("", "psi", psi, (3,))
     if abs(p[1]) >= math.radians(89.0):
         raise ValueError(f"pitch beta must be within (-89, 89) deg for M(psi), got {math.degrees(p[1]):.1f} deg")
     return gen.euler_rate_matrix(float(p[0]), float(p[1]), float(p[2]))
@@ -105,9 +97,9 @@ def cylinder_contour_generators(p0, axis, radius: float, eye):
     ValueError
         If the eye is inside the cylinder or on its surface.
     """
-    p0 = _vec("p0", p0, 3)
-    a = _vec("axis", axis, 3)
-    eye = _vec("eye", eye, 3)
+    p0 = check.finite_array("", "p0", p0, (3,))
+    a = check.finite_array("", "axis", axis, (3,))
+    eye = check.finite_array("", "eye", eye, (3,))
     if radius <= 0:
         raise ValueError(f"radius must be > 0 m, got {radius}")
     a = a / np.linalg.norm(a)

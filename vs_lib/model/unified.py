@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from vs_lib import validation as check
 from vs_lib.model import _generated as gen
 from vs_lib.model import state as S
 from vs_lib.model.backends import CASADI
@@ -27,17 +28,8 @@ from vs_lib.model.features import FeatureRows
 GRAVITY = 9.81
 
 
-def _array(name: str, value, shape) -> np.ndarray:
-    a = np.asarray(value, dtype=float)
-    if a.shape != shape:
-        raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite, got {a}")
-    return a
-
-
 def _depths(z) -> np.ndarray:
-    z = _array("z (depths of eta1, eta2)", z, (2,))
+    z = check.finite_array("", "z (depths of eta1, eta2)", z, (2,))
     if np.any(z <= 0):
         raise ValueError(f"z (depths of eta1, eta2) must be > 0 m (points in front of the camera), got {z}")
     return z
@@ -71,14 +63,10 @@ class ModelParams:
     g: float = GRAVITY
 
     def __post_init__(self):
-        if not (math.isfinite(self.mass) and self.mass > 0):
-            raise ValueError(f"ModelParams.mass must be > 0 kg, got {self.mass}")
-        if not (math.isfinite(self.g) and self.g > 0):
-            raise ValueError(f"ModelParams.g must be > 0 m/s^2, got {self.g}")
+        check.positive("ModelParams", "mass", self.mass, unit="kg")
+        check.positive("ModelParams", "g", self.g, unit="m/s^2")
         for name in ("z1", "z2"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"ModelParams.{name} must be a depth > 0 m, got {v}")
+            check.positive("ModelParams", name, getattr(self, name), unit="m", what="a finite depth")
         if not (math.isfinite(self.y1) and math.isfinite(self.y2)) or abs(self.y2 - self.y1) < 1e-9:
             raise ValueError(f"ModelParams.y1 and y2 must be two different finite image rows, got {self.y1}, {self.y2}")
 
@@ -105,14 +93,13 @@ class ModelParams:
 # ---------------------------------------------------------------------------
 def point_interaction_matrix(x: float, y: float, Z: float) -> np.ndarray:
     """Interaction matrix (2, 6) of a normalized point at depth ``Z`` m (Chaumette & Hutchinson 2006)."""
-    if not (math.isfinite(Z) and Z > 0):
-        raise ValueError(f"Z must be a depth > 0 m, got {Z}")
+    check.positive("", "Z", Z, unit="m", what="a finite depth")
     return gen.point_interaction_matrix(float(x), float(y), float(Z))
 
 
 def camera_twist_from_nu(psi, camera: Camera) -> np.ndarray:
     """``T^-1`` (6, 6): camera twist ``[v_c; omega_c]`` (in C) from ``nu = [v_W; omega_B]`` (Eq. 9)."""
-    p = _array("psi", psi, (3,))
+    p = check.finite_array("", "psi", psi, (3,))
     return gen.camera_twist_from_nu(*map(float, p), camera.R_BC, camera.t_BC)
 
 
@@ -122,13 +109,13 @@ def twist_map_T(psi, camera: Camera) -> np.ndarray:
     ``T = [[R_WB R_BC, R_WB [t_BC]x R_BC], [0, R_BC]]``; the paper prints the
     upper-right block without ``R_WB`` (see :func:`vs_lib.derivation.symbolic.twist_map_T`).
     """
-    p = _array("psi", psi, (3,))
+    p = check.finite_array("", "psi", psi, (3,))
     return gen.twist_map_T(*map(float, p), camera.R_BC, camera.t_BC)
 
 
 def twist_map_T_paper(psi, camera: Camera) -> np.ndarray:
     """``T`` (6, 6) exactly as printed in Eq. (9) (upper-right block ``[t_BC]x R_BC``), for comparison."""
-    p = _array("psi", psi, (3,))
+    p = check.finite_array("", "psi", psi, (3,))
     return gen.twist_map_T_paper(*map(float, p), camera.R_BC, camera.t_BC)
 
 
@@ -151,11 +138,11 @@ def image_jacobian(eta, z, psi, camera: Camera) -> np.ndarray:
     -------
     ndarray (2, 6)
     """
-    e = _array("eta", eta, (4,))
+    e = check.finite_array("", "eta", eta, (4,))
     if abs(e[3] - e[1]) < 1e-9:
         raise ValueError(f"eta points must lie on two different image rows, got y1 = {e[1]}, y2 = {e[3]}")
     zz = _depths(z)
-    p = _array("psi", psi, (3,))
+    p = check.finite_array("", "psi", psi, (3,))
     return gen.image_jacobian(*map(float, e), float(zz[0]), float(zz[1]), *map(float, p),
                               camera.R_BC, camera.t_BC)
 
@@ -164,9 +151,9 @@ def image_jacobian(eta, z, psi, camera: Camera) -> np.ndarray:
 # Unified model
 # ---------------------------------------------------------------------------
 def _xud(x, u, d):
-    x = _array("x (state)", x, (S.NX,))
-    u = _array("u (input)", u, (S.NU,))
-    d = np.zeros(S.ND) if d is None else _array("d (disturbance)", d, (S.ND,))
+    x = check.finite_array("", "x (state)", x, (S.NX,))
+    u = check.finite_array("", "u (input)", u, (S.NU,))
+    d = np.zeros(S.ND) if d is None else check.finite_array("", "d (disturbance)", d, (S.ND,))
     if not (0.0 < x[S.THETA] < math.pi):
         raise ValueError(f"x[theta] must lie in (0, pi) rad, got {x[S.THETA]}")
     return x, u, d
@@ -214,13 +201,6 @@ def unified_dynamics_casadi(x, u, d, params: ModelParams):
 # ---------------------------------------------------------------------------
 # ESKF subsystem (Eq. 12-14)
 # ---------------------------------------------------------------------------
-def _check_mass_g(mass, g):
-    if not (math.isfinite(mass) and mass > 0):
-        raise ValueError(f"mass must be > 0 kg, got {mass}")
-    if not (math.isfinite(g) and g > 0):
-        raise ValueError(f"g is the gravity magnitude and must be > 0 m/s^2 (the sign is in the model), got {g}")
-
-
 def eskf_subsystem(J, psi, mass: float, g: float = GRAVITY):
     """``A_s`` (5, 5), ``B_s`` (5, 4) and the gravity term ``G g_z`` (5,) of Eq. (12)-(13).
 
@@ -228,9 +208,10 @@ def eskf_subsystem(J, psi, mass: float, g: float = GRAVITY):
     frozen. ``g_z = -g``: the paper's ``+ G g`` with ``G = e5`` only matches
     Eq. (3) when ``g`` is the signed vertical component of gravity.
     """
-    J = _array("J", J, (2, 6))
-    p = _array("psi", psi, (3,))
-    _check_mass_g(mass, g)
+    J = check.finite_array("", "J", J, (2, 6))
+    p = check.finite_array("", "psi", psi, (3,))
+    check.positive("", "mass", mass, unit="kg")
+    check.positive("", "g", g, unit="m/s^2", what="a finite gravity magnitude (the sign is in the model)")
     return gen.eskf_subsystem(J, *map(float, p), float(mass), float(g))
 
 
@@ -240,9 +221,9 @@ def eskf_matrices(J, psi, mass: float, ts: float, g: float = GRAVITY):
     ``c_bar = [ts G g_z; 0]`` is the constant gravity term ``c`` of
     :func:`vs_lib.estimation.eskf.eskf_step`.
     """
-    if not (math.isfinite(ts) and ts > 0):
-        raise ValueError(f"ts must be a sampling time > 0 s, got {ts}")
-    J = _array("J", J, (2, 6))
-    p = _array("psi", psi, (3,))
-    _check_mass_g(mass, g)
+    check.positive("", "ts", ts, unit="s", what="a finite sampling time")
+    J = check.finite_array("", "J", J, (2, 6))
+    p = check.finite_array("", "psi", psi, (3,))
+    check.positive("", "mass", mass, unit="kg")
+    check.positive("", "g", g, unit="m/s^2", what="a finite gravity magnitude (the sign is in the model)")
     return gen.eskf_matrices(J, *map(float, p), float(mass), float(g), float(ts))

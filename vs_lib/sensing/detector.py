@@ -59,6 +59,7 @@ import math
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from vs_lib import validation as check
 from vs_lib.model.camera import Camera
 from vs_lib.model.features import FeatureRows, depth_from_width, line_feature
 from vs_lib.sensing.silhouette import FULL, NONE, PARTIAL, PipelineView, _frozen
@@ -163,39 +164,29 @@ class DetectorParams:
         name = type(self).__name__
 
         def integer(field, lo, hi):
-            v = getattr(self, field)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
-                raise ValueError(f"{name}.{field} must be an integer in [{lo}, {hi}], got {v!r}")
-            object.__setattr__(self, field, int(v))
+            object.__setattr__(self, field, check.integer(name, field, getattr(self, field), low=lo, high=hi))
 
         def real(field, lo, hi, lo_open=False, unit="", hi_open=False):
-            v = getattr(self, field)
-            try:
-                f = float(v)
-            except (TypeError, ValueError):
-                f = math.nan
-            if not (math.isfinite(f) and (lo < f if lo_open else lo <= f) and (f < hi if hi_open else f <= hi)):
-                rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
-                raise ValueError(f"{name}.{field} must lie in {rng}{unit}, got {v!r}")
-            object.__setattr__(self, field, f)
+            object.__setattr__(self, field, check.real(name, field, getattr(self, field), low=lo, high=hi,
+                                                       low_open=lo_open, high_open=hi_open, unit=unit))
 
-        real("blur_sigma_px", 0.0, 10.0, unit=" px")
+        real("blur_sigma_px", 0.0, 10.0, unit="px")
         integer("band_half_rows", 0, MAX_BAND_HALF_ROWS)
         integer("n_fit_bands", 4, 400)
         integer("band_margin_px", 0, 100)
-        real("grad_threshold", 0.0, 1.0, lo_open=True, unit=" grey levels/px")
+        real("grad_threshold", 0.0, 1.0, lo_open=True, unit="grey levels/px")
         integer("peaks_per_row", 1, 20)
         integer("ransac_iterations", 1, 100000)
-        real("inlier_tol_px", 0.0, 50.0, lo_open=True, unit=" px")
-        real("max_bend_px", 0.0, 1000.0, unit=" px")
+        real("inlier_tol_px", 0.0, 50.0, lo_open=True, unit="px")
+        real("max_bend_px", 0.0, 1000.0, unit="px")
         integer("refine_iterations", 0, 10)
         integer("min_inliers", 3, self.n_fit_bands + 2)
         integer("min_inliers_near_row", 0, self.min_inliers)
-        real("near_row_px", 0.0, math.inf, lo_open=True, unit=" px", hi_open=True)
-        real("max_angle_deg", 0.0, 90.0, lo_open=True, unit=" deg")
-        real("min_width_px", 0.0, math.inf, lo_open=True, unit=" px", hi_open=True)
+        real("near_row_px", 0.0, math.inf, lo_open=True, unit="px", hi_open=True)
+        real("max_angle_deg", 0.0, 90.0, lo_open=True, unit="deg")
+        real("min_width_px", 0.0, math.inf, lo_open=True, unit="px", hi_open=True)
         real("max_width_px", self.min_width_px, math.inf, lo_open=True,
-             unit=" px (above min_width_px)", hi_open=True)
+             unit="px (above min_width_px)", hi_open=True)
         real("max_width_ratio", 1.0, math.inf, hi_open=True)
         real("lost_row_level", 0.0, 1.0, hi_open=True)
         if not isinstance(self.pipe_brighter, (bool, np.bool_)):

@@ -47,6 +47,7 @@ import math
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
+from vs_lib import validation as check
 from vs_lib.model.camera import Camera
 from vs_lib.world.pipeline import Pipeline
 
@@ -161,34 +162,21 @@ class RenderParams:
 
     def __post_init__(self):
         name = type(self).__name__
-        seed = self.texture_seed
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ValueError(f"{name}.texture_seed must be an integer >= 0, got {seed!r}")
-        object.__setattr__(self, "texture_seed", int(seed))
+        object.__setattr__(self, "texture_seed", check.integer(name, "texture_seed", self.texture_seed, low=0))
 
         def real(field, lo, hi, lo_open=False, hi_open=False, unit=""):
-            v = getattr(self, field)
-            try:
-                v = float(v)
-            except (TypeError, ValueError):
-                raise ValueError(f"{name}.{field} must be a real number, got {v!r}") from None
-            bad = (not math.isfinite(v) or v < lo or v > hi or (lo_open and v == lo) or (hi_open and v == hi))
-            if bad:
-                rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
-                raise ValueError(f"{name}.{field} must lie in {rng}{unit}, got {getattr(self, field)!r}")
-            object.__setattr__(self, field, v)
+            object.__setattr__(self, field, check.real(name, field, getattr(self, field), low=lo, high=hi,
+                                                       low_open=lo_open, high_open=hi_open, unit=unit))
 
-        real("texture_scale", 0.01, 10.0, unit=" m")
+        real("texture_scale", 0.01, 10.0, unit="m")
         for field in ("texture_contrast", "ground_albedo", "pipe_albedo", "ambient", "noise_std",
                       "salt_pepper_prob", "row_loss_prob"):
             real(field, 0.0, 1.0)
         real("bar_amplitude", 0.0, 1.0, hi_open=True)
-        real("bar_period_px", 0.0, math.inf, lo_open=True, hi_open=True, unit=" px")
-        real("bar_speed_px_s", -math.inf, math.inf, lo_open=True, hi_open=True, unit=" px/s")
-        blur = self.motion_blur_px
-        if isinstance(blur, bool) or not isinstance(blur, (int, np.integer)) or not 0 <= blur <= MAX_BLUR_PX:
-            raise ValueError(f"{name}.motion_blur_px must be an integer in [0, {MAX_BLUR_PX}] px, got {blur!r}")
-        object.__setattr__(self, "motion_blur_px", int(blur))
+        real("bar_period_px", 0.0, math.inf, lo_open=True, hi_open=True, unit="px")
+        real("bar_speed_px_s", -math.inf, math.inf, lo_open=True, hi_open=True, unit="px/s")
+        object.__setattr__(self, "motion_blur_px", check.integer(name, "motion_blur_px", self.motion_blur_px,
+                                                                low=0, high=MAX_BLUR_PX, unit="px"))
         if self.motion_blur_dir not in (HORIZONTAL, VERTICAL):
             raise ValueError(f"{name}.motion_blur_dir must be {HORIZONTAL!r} or {VERTICAL!r}, "
                              f"got {self.motion_blur_dir!r}")
@@ -312,10 +300,8 @@ def _pipe_pieces(pipeline: Pipeline, max_piece_length: float | None) -> _Pieces:
 
 # ------------------------------------------------------------------ rendering
 def _check_pose(p_WB, R_WB):
-    p = np.asarray(p_WB, dtype=float)
+    p = check.finite_array("", "p_WB", p_WB, (3,), what="a body position in m")
     R = np.asarray(R_WB, dtype=float)
-    if p.shape != (3,) or not np.all(np.isfinite(p)):
-        raise ValueError(f"p_WB must be a finite body position of shape (3,) in m, got {p_WB!r}")
     if R.shape != (3, 3) or not np.all(np.isfinite(R)) or not np.allclose(R.T @ R, np.eye(3), atol=1e-6) \
             or np.linalg.det(R) < 0:
         raise ValueError("R_WB must be a rotation matrix (3, 3) (orthonormal within 1e-6, det +1)")

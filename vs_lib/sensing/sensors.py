@@ -28,21 +28,10 @@ import math
 
 import numpy as np
 
+from vs_lib import validation as check
 from vs_lib.model.camera import Camera
 from vs_lib.model.features import line_feature
 from vs_lib.sensing.silhouette import FULL, PARTIAL, PipelineView
-
-
-def _check_prob(obj, name):
-    v = getattr(obj, name)
-    if not (0.0 <= v <= 1.0):
-        raise ValueError(f"{type(obj).__name__}.{name} must be a probability in [0, 1], got {v}")
-
-
-def _check_nonneg(obj, name, unit):
-    v = getattr(obj, name)
-    if not (math.isfinite(v) and v >= 0):
-        raise ValueError(f"{type(obj).__name__}.{name} must be >= 0 {unit}, got {v}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,10 +59,10 @@ class StateSensorParams:
     sigma_omega: float = 0.0
 
     def __post_init__(self):
-        if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
-            raise ValueError(f"StateSensorParams.rate_hz must be > 0 Hz, got {self.rate_hz}")
+        C = type(self).__name__
+        check.positive(C, "rate_hz", self.rate_hz, unit="Hz")
         for n, unit in (("sigma_p", "m"), ("sigma_v", "m/s"), ("sigma_psi", "rad"), ("sigma_omega", "rad/s")):
-            _check_nonneg(self, n, unit)
+            check.nonnegative(C, n, getattr(self, n), unit=unit)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -134,8 +123,7 @@ class MeasurementNoise:
     placement: str = NOISE_ON_STATE
 
     def __post_init__(self):
-        if not (isinstance(self.sigma2, (int, float)) and math.isfinite(self.sigma2) and self.sigma2 >= 0):
-            raise ValueError(f"MeasurementNoise.sigma2 must be a variance >= 0, got {self.sigma2!r}")
+        check.nonnegative("MeasurementNoise", "sigma2", self.sigma2, types=(int, float), what="a finite variance")
         if self.placement not in NOISE_PLACEMENTS:
             raise ValueError(f"MeasurementNoise.placement must be one of {NOISE_PLACEMENTS}, "
                              f"got {self.placement!r}")
@@ -225,14 +213,13 @@ class CameraSensorParams:
     outlier_shift_px: float = 120.0
 
     def __post_init__(self):
-        if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
-            raise ValueError(f"CameraSensorParams.rate_hz must be > 0 Hz, got {self.rate_hz}")
-        _check_nonneg(self, "latency_s", "s")
-        _check_nonneg(self, "sigma2_chi", "(variance)")
-        _check_nonneg(self, "sigma_rho_px", "px")
-        _check_nonneg(self, "outlier_shift_px", "px")
+        C = type(self).__name__
+        check.positive(C, "rate_hz", self.rate_hz, unit="Hz")
+        for n, unit in (("latency_s", "s"), ("sigma2_chi", "(variance)"), ("sigma_rho_px", "px"),
+                        ("outlier_shift_px", "px")):
+            check.nonnegative(C, n, getattr(self, n), unit=unit)
         for n in ("p_dropout", "p_burst", "p_outlier"):
-            _check_prob(self, n)
+            check.probability(C, n, getattr(self, n))
         if not self.burst_mean_frames >= 1:
             raise ValueError(f"CameraSensorParams.burst_mean_frames must be >= 1 frame, got {self.burst_mean_frames}")
 

@@ -27,6 +27,7 @@ import math
 
 import numpy as np
 
+from vs_lib import validation as check
 from vs_lib.model.camera import Camera
 from vs_lib.model.features import FeatureRows, depth_from_width, line_feature
 from vs_lib.model.geometry import cylinder_contour_generators, is_rotation
@@ -34,15 +35,6 @@ from vs_lib.model.geometry import cylinder_contour_generators, is_rotation
 #: Smallest |l_x| / ||(l_x, l_y)|| of an edge line for which its crossing with an
 #: image row is defined (an edge closer to horizontal than ~1e-9 rad has none).
 MIN_EDGE_SLOPE = 1e-9
-
-
-def _finite(name: str, value, shape, what: str) -> np.ndarray:
-    a = np.asarray(value, dtype=float)
-    if a.shape != shape:
-        raise ValueError(f"{name} must be {what} of shape {shape}, got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite ({what}), got {a.tolist()}")
-    return a
 
 
 def _frozen(a, dtype=float) -> np.ndarray:
@@ -171,13 +163,13 @@ def observe_cylinder(camera: Camera, p_WB, R_WB, p0, axis, D: float,
     if not (isinstance(D, (int, float, np.integer, np.floating)) and not isinstance(D, bool)
             and math.isfinite(D) and D > 0):
         raise ValueError(f"D (pipe diameter) must be a finite number > 0 m, got {D!r}")
-    p_WB = _finite("p_WB", p_WB, (3,), "a body position in m")
-    R_WB = _finite("R_WB", R_WB, (3, 3), "a rotation matrix")
+    p_WB = check.finite_array("", "p_WB", p_WB, (3,), what="a body position in m")
+    R_WB = check.finite_array("", "R_WB", R_WB, (3, 3), what="a rotation matrix")
     if not is_rotation(R_WB):
         raise ValueError("R_WB must be a proper rotation (R^T R = I, det R = +1) within 1e-9, "
                          f"got {R_WB.tolist()}")
-    p0 = _finite("p0", p0, (3,), "a point of the pipe axis in m")
-    axis = _finite("axis", axis, (3,), "a direction")
+    p0 = check.finite_array("", "p0", p0, (3,), what="a point of the pipe axis in m")
+    axis = check.finite_array("", "axis", axis, (3,), what="a direction")
     if np.linalg.norm(axis) < 1e-12:
         raise ValueError(f"axis must be a non-zero direction (norm > 1e-12), got {axis.tolist()}")
     if rows is None:

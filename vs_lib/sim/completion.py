@@ -24,21 +24,16 @@ log of an older run).
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
+
+from vs_lib import validation as check
 
 #: Failure reason of a run that spent too long beside the pipe.
 OFF_PIPE = "off the pipe"
 
 #: Slack on the comparison of accumulated tick time with the limit, s (float rounding of k * dt).
 _TIME_EPS = 1e-9
-
-
-def _positive(name: str, value) -> float:
-    if not (isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return float(value)
 
 
 class OffPipeClock:
@@ -55,9 +50,10 @@ class OffPipeClock:
     """
 
     def __init__(self, half_width_m: float, limit_s: float, dt_s: float):
-        self.half_width_m = _positive("half_width_m", half_width_m)
-        self.limit_s = _positive("limit_s", limit_s)
-        self.dt_s = _positive("dt_s", dt_s)
+        C, number = "OffPipeClock", check.REAL_NUMBER_TYPES
+        self.half_width_m = check.positive(C, "half_width_m", half_width_m, unit="m", types=number)
+        self.limit_s = check.positive(C, "limit_s", limit_s, unit="s", types=number)
+        self.dt_s = check.positive(C, "dt_s", dt_s, unit="s", types=number)
         self.n_off = 0
         self.max_abs_lateral_m = 0.0
 

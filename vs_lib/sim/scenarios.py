@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from vs_lib import validation as check
 from vs_lib import world
 from vs_lib.model.camera import Camera
 from vs_lib.model.features import FeatureRows
@@ -138,14 +139,9 @@ class Scenario:
     detector: object = None
 
     def __post_init__(self):
-        def positive(name, unit):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"Scenario.{name} must be > 0 {unit}, got {v!r}")
-
         for name, unit in (("physics_hz", "Hz"), ("v_hd", "m/s"), ("rho_d", "px"), ("t_max", "s"),
                            ("lost_timeout_s", "s"), ("max_lateral_m", "m"), ("max_off_pipe_s", "s")):
-            positive(name, unit)
+            check.positive("Scenario", name, getattr(self, name), unit=unit, types=(int, float))
         state_hz = self.state_sensor.rate_hz
         cam_hz = self.camera_sensor.rate_hz
         if self.physics_hz < 500:

@@ -7,8 +7,9 @@ import math
 
 import numpy as np
 
+from vs_lib import validation as check
 from vs_lib.model.unified import GRAVITY
-from vs_lib.vehicle.params import QuadrotorParams, _check_scalar, _check_vec3, _floats3
+from vs_lib.vehicle.params import QuadrotorParams, _floats3
 from vs_lib.vehicle.plant import _wrap_pi
 
 
@@ -86,18 +87,18 @@ class VelocityAutopilotParams:
     def __post_init__(self):
         C = "VelocityAutopilotParams"
         s = object.__setattr__
-        s(self, "rate_hz", _check_scalar(C, "rate_hz", self.rate_hz, lo=0.0, lo_open=True, unit="Hz"))
+        s(self, "rate_hz", check.positive(C, "rate_hz", self.rate_hz, unit="Hz"))
         for name, unit in (("vel_kp_xy", "1/s"), ("vel_kp_z", "1/s"), ("att_kp_rp", "1/s"),
                            ("att_kp_yaw", "1/s"), ("max_acc_xy", "m/s^2"), ("max_acc_up", "m/s^2")):
-            s(self, name, _check_scalar(C, name, getattr(self, name), lo=0.0, lo_open=True, unit=unit))
+            s(self, name, check.positive(C, name, getattr(self, name), unit=unit))
         for name, unit in (("vel_ki_xy", "1/s^2"), ("vel_ki_z", "1/s^2"),
                            ("vel_integral_limit_xy", "m/s^2"), ("vel_integral_limit_z", "m/s^2")):
-            s(self, name, _check_scalar(C, name, getattr(self, name), lo=0.0, unit=unit))
-        s(self, "max_acc_down", _check_scalar(C, "max_acc_down", self.max_acc_down, lo=0.0, lo_open=True,
-                                              hi=GRAVITY, hi_open=True, unit="m/s^2"))
-        s(self, "max_tilt", _check_scalar(C, "max_tilt", self.max_tilt, lo=0.0, lo_open=True,
-                                          hi=math.pi / 2, hi_open=True, unit="rad"))
-        s(self, "max_rate", _check_vec3(C, "max_rate", self.max_rate, lo=0.0, lo_open=True, unit="rad/s"))
+            s(self, name, check.nonnegative(C, name, getattr(self, name), unit=unit))
+        s(self, "max_acc_down", check.real(C, "max_acc_down", self.max_acc_down, low=0.0, low_open=True,
+                                           high=GRAVITY, high_open=True, unit="m/s^2"))
+        s(self, "max_tilt", check.real(C, "max_tilt", self.max_tilt, low=0.0, low_open=True,
+                                       high=math.pi / 2, high_open=True, unit="rad"))
+        s(self, "max_rate", check.vector(C, "max_rate", self.max_rate, low=0.0, low_open=True, unit="rad/s"))
         if self.yaw_mode not in ("integrate", "rate"):
             raise ValueError(f"{C}.yaw_mode must be one of 'integrate', 'rate', got {self.yaw_mode!r}")
 

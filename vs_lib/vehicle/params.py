@@ -43,6 +43,7 @@ import math
 
 import numpy as np
 
+from vs_lib import validation as check
 from vs_lib.model.unified import GRAVITY
 
 #: Rotor positions in B (4, 3) per unit of ``arm_length / sqrt(2)``, see the module docstring.
@@ -53,42 +54,7 @@ ROTOR_LAYOUT = ((1.0, -1.0, 0.0), (-1.0, 1.0, 0.0), (1.0, 1.0, 0.0), (-1.0, -1.0
 ROTOR_YAW_SIGN = (-1.0, -1.0, 1.0, 1.0)
 
 
-# --------------------------------------------------------------------------- validation helpers
-def _finite(x) -> bool:
-    try:
-        return math.isfinite(float(x))
-    except (TypeError, ValueError):
-        return False
-
-
-def _check_scalar(cls: str, name: str, value, lo=None, hi=None, lo_open=False, hi_open=False, unit=""):
-    """Return ``float(value)`` or raise ValueError naming ``cls.name`` and the allowed range."""
-    lo_s = "-inf" if lo is None else f"{lo:g}"
-    hi_s = "inf" if hi is None else f"{hi:g}"
-    rng = f"{'(' if lo_open or lo is None else '['}{lo_s}, {hi_s}{')' if hi_open or hi is None else ']'}"
-    msg = f"{cls}.{name} must be a finite number in {rng}{' ' + unit if unit else ''}, got {value!r}"
-    if not _finite(value):
-        raise ValueError(msg)
-    v = float(value)
-    if lo is not None and (v < lo or (lo_open and v == lo)):
-        raise ValueError(msg)
-    if hi is not None and (v > hi or (hi_open and v == hi)):
-        raise ValueError(msg)
-    return v
-
-
-def _check_vec3(cls: str, name: str, value, lo=None, lo_open=False, hi=None, hi_open=False, unit=""):
-    """Return a tuple of 3 floats or raise ValueError naming ``cls.name`` and the allowed range."""
-    try:
-        vals = tuple(value)
-    except TypeError:
-        vals = ()
-    if len(vals) != 3:
-        raise ValueError(f"{cls}.{name} must be a sequence of 3 numbers{' in ' + unit if unit else ''}, "
-                         f"got {value!r}")
-    return tuple(_check_scalar(cls, f"{name}[{i}]", v, lo, hi, lo_open, hi_open, unit) for i, v in enumerate(vals))
-
-
+# --------------------------------------------------------------------------- conversion helpers
 def _floats3(x):
     """Three plain Python floats from a sequence or ndarray (fast path for tuples/lists)."""
     if type(x) is np.ndarray:
@@ -169,16 +135,16 @@ class QuadrotorParams:
     def __post_init__(self):
         C = "QuadrotorParams"
         s = object.__setattr__
-        s(self, "mass", _check_scalar(C, "mass", self.mass, lo=0.0, lo_open=True, unit="kg"))
-        J = _check_vec3(C, "inertia", self.inertia, lo=0.0, lo_open=True, unit="kg m^2")
+        s(self, "mass", check.positive(C, "mass", self.mass, unit="kg"))
+        J = check.vector(C, "inertia", self.inertia, low=0.0, low_open=True, unit="kg m^2")
         for i, name in enumerate(("Ixx", "Iyy", "Izz")):
             if J[i] > J[(i + 1) % 3] + J[(i + 2) % 3] * (1 + 1e-12):
                 raise ValueError(f"{C}.inertia: {name} = {J[i]:g} kg m^2 exceeds the sum of the other two "
                                  f"principal moments (triangle inequality of a rigid body), got {J}")
         s(self, "inertia", J)
-        s(self, "arm_length", _check_scalar(C, "arm_length", self.arm_length, lo=0.0, lo_open=True, unit="m"))
-        tmin = _check_scalar(C, "rotor_thrust_min", self.rotor_thrust_min, lo=0.0, unit="N")
-        tmax = _check_scalar(C, "rotor_thrust_max", self.rotor_thrust_max, lo=0.0, lo_open=True, unit="N")
+        s(self, "arm_length", check.positive(C, "arm_length", self.arm_length, unit="m"))
+        tmin = check.nonnegative(C, "rotor_thrust_min", self.rotor_thrust_min, unit="N")
+        tmax = check.positive(C, "rotor_thrust_max", self.rotor_thrust_max, unit="N")
         if not tmin < tmax:
             raise ValueError(f"{C}.rotor_thrust_min must be < rotor_thrust_max, i.e. in [0, {tmax:g}) N, "
                              f"got min = {tmin:g} N, max = {tmax:g} N")
@@ -189,19 +155,19 @@ class QuadrotorParams:
                              f"4 max = {4 * tmax:g} N")
         s(self, "rotor_thrust_min", tmin)
         s(self, "rotor_thrust_max", tmax)
-        s(self, "motor_tau", _check_scalar(C, "motor_tau", self.motor_tau, lo=0.0, hi=1.0, unit="s"))
-        s(self, "yaw_moment_coeff", _check_scalar(C, "yaw_moment_coeff", self.yaw_moment_coeff,
-                                                  lo=0.0, lo_open=True, hi=1.0, unit="m"))
-        s(self, "drag_coeff", _check_vec3(C, "drag_coeff", self.drag_coeff, lo=0.0, unit="N/(m/s)"))
-        s(self, "rate_kp", _check_vec3(C, "rate_kp", self.rate_kp, lo=0.0, lo_open=True, unit="1/s"))
-        s(self, "rate_ki", _check_vec3(C, "rate_ki", self.rate_ki, lo=0.0, unit="1/s^2"))
-        s(self, "rate_kd", _check_vec3(C, "rate_kd", self.rate_kd, lo=0.0, hi=1.0, hi_open=True, unit="(-)"))
-        s(self, "rate_integral_limit", _check_scalar(C, "rate_integral_limit", self.rate_integral_limit,
-                                                     lo=0.0, unit="rad/s^2"))
-        s(self, "max_body_rate", _check_vec3(C, "max_body_rate", self.max_body_rate, lo=0.0, lo_open=True,
-                                             unit="rad/s"))
-        s(self, "thrust_map_gain", _check_scalar(C, "thrust_map_gain", self.thrust_map_gain,
-                                                 lo=0.0, lo_open=True, hi=2.0, unit="(-)"))
+        s(self, "motor_tau", check.real(C, "motor_tau", self.motor_tau, low=0.0, high=1.0, unit="s"))
+        s(self, "yaw_moment_coeff", check.real(C, "yaw_moment_coeff", self.yaw_moment_coeff,
+                                               low=0.0, low_open=True, high=1.0, unit="m"))
+        s(self, "drag_coeff", check.vector(C, "drag_coeff", self.drag_coeff, low=0.0, unit="N/(m/s)"))
+        s(self, "rate_kp", check.vector(C, "rate_kp", self.rate_kp, low=0.0, low_open=True, unit="1/s"))
+        s(self, "rate_ki", check.vector(C, "rate_ki", self.rate_ki, low=0.0, unit="1/s^2"))
+        s(self, "rate_kd", check.vector(C, "rate_kd", self.rate_kd, low=0.0, high=1.0, high_open=True, unit="(-)"))
+        s(self, "rate_integral_limit", check.nonnegative(C, "rate_integral_limit", self.rate_integral_limit,
+                                                         unit="rad/s^2"))
+        s(self, "max_body_rate", check.vector(C, "max_body_rate", self.max_body_rate, low=0.0, low_open=True,
+                                              unit="rad/s"))
+        s(self, "thrust_map_gain", check.real(C, "thrust_map_gain", self.thrust_map_gain,
+                                              low=0.0, low_open=True, high=2.0, unit="(-)"))
 
     # ------------------------------------------------------------------ derived
     @property

@@ -6,10 +6,11 @@ import math
 
 import numpy as np
 
+from vs_lib import validation as check
 from vs_lib.model.geometry import euler_from_rotation
 from vs_lib.model.unified import GRAVITY
 from vs_lib.vehicle.mixer import _mix
-from vs_lib.vehicle.params import QuadrotorParams, _check_scalar
+from vs_lib.vehicle.params import QuadrotorParams
 
 
 def _wrap_pi(a: float) -> float:
@@ -106,7 +107,7 @@ class Quadrotor:
     def __init__(self, params: QuadrotorParams, physics_hz: float = 500.0):
         if not isinstance(params, QuadrotorParams):
             raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}")
-        hz = _check_scalar("Quadrotor", "physics_hz", physics_hz, lo=0.0, lo_open=True, unit="Hz")
+        hz = check.positive("Quadrotor", "physics_hz", physics_hz, unit="Hz")
         kp_max = max(params.rate_kp)
         if kp_max / hz > 0.5:
             raise ValueError(f"Quadrotor.physics_hz must be >= 2 max(rate_kp) = {2 * kp_max:g} Hz for the "
@@ -149,9 +150,7 @@ class Quadrotor:
         """
         vals = {}
         for name, x in (("p", p), ("v", v), ("psi", psi), ("omega", omega)):
-            a = np.asarray(x, dtype=float)
-            if a.shape != (3,) or not np.all(np.isfinite(a)):
-                raise ValueError(f"Quadrotor.reset: {name} must be a finite 3-vector, got {x!r}")
+            a = check.finite_array("Quadrotor.reset", name, x, (3,), what="a vector")
             vals[name] = [float(t) for t in a]
         self._px, self._py, self._pz = vals["p"]
         self._vx, self._vy, self._vz = vals["v"]

@@ -7,7 +7,8 @@ import math
 
 import numpy as np
 
-from vs_lib.world.wind import _real, _vec3, _Wind
+from vs_lib import validation as check
+from vs_lib.world.wind import _Wind
 
 #: One foot, m (the Dryden model is specified in feet).
 FT = 0.3048
@@ -66,14 +67,14 @@ class DrydenWindParams:
 
     def __post_init__(self):
         owner = "DrydenWindParams"
-        object.__setattr__(self, "mean", _vec3(owner, "mean", self.mean))
+        object.__setattr__(self, "mean", check.vector(owner, "mean", self.mean, unit="m/s"))
         object.__setattr__(self, "wind_speed_20ft",
-                           _real(owner, "wind_speed_20ft", self.wind_speed_20ft, low=0.0, unit="m/s"))
-        object.__setattr__(self, "altitude", _real(owner, "altitude", self.altitude, low=0.0, low_open=True,
-                                                   high=DRYDEN_MAX_ALTITUDE, unit="m"))
+                           check.nonnegative(owner, "wind_speed_20ft", self.wind_speed_20ft, unit="m/s"))
+        object.__setattr__(self, "altitude", check.real(owner, "altitude", self.altitude, low=0.0, low_open=True,
+                                                        high=DRYDEN_MAX_ALTITUDE, unit="m"))
         if self.airspeed is not None:
             object.__setattr__(self, "airspeed",
-                               _real(owner, "airspeed", self.airspeed, low=0.0, low_open=True, unit="m/s"))
+                               check.positive(owner, "airspeed", self.airspeed, unit="m/s"))
         object.__setattr__(self, "stationary_start", bool(self.stationary_start))
 
     # Derived quantities (MIL-F-8785C low altitude, h in ft inside the brackets).

@@ -26,7 +26,8 @@ exact. The axis ``p(s) = p(0) + int_0^s t`` is integrated exactly (5-point
 Gauss-Legendre between all break points, where ``t`` is analytic), sampled
 every ``ds`` m or a little less, and interpolated between samples with cubic
 Hermite polynomials through the sampled points and exact tangents (error of
-order ``ds^4 kappa^3``, far below a micrometre here).
+order ``ds^4 kappa^3``, far below a micrometre here). These numerics, and the
+nearest-point search, are in :mod:`vs_lib.world.centreline`.
 
 Terrain
 -------
@@ -51,14 +52,15 @@ the returns of :meth:`Pipeline.heading_at` and :meth:`Pipeline.slope_at`.
 
 from __future__ import annotations
 
-import bisect
 import dataclasses
 import math
 from collections.abc import Sequence
 
 import numpy as np
 
+from vs_lib import validation as check
 from vs_lib.model.geometry import rotation_wb
+from vs_lib.world import centreline
 
 #: Largest |slope_deg| of a segment, deg (exclusive): the axis must stay closer
 #: to horizontal than vertical so that its heading is defined.
@@ -75,41 +77,6 @@ BELOW_GROUND = "below ground"
 #: Half-width (m) of the arc-length window searched around ``s_hint`` by
 #: :meth:`Pipeline.nearest`, before adding the pipe diameter.
 NEAREST_WINDOW = 2.0
-
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(5)
-
-
-def _finite_float(owner: str, name: str, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{owner}.{name} must be a real number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{owner}.{name} must be finite, got {v}")
-    return v
-
-
-def _interp1(x: float, xs: list, vs: list) -> float:
-    """``np.interp`` for one float on knot lists (held constant outside, right-continuous at repeats)."""
-    i = bisect.bisect_right(xs, x) - 1
-    if i < 0:
-        return vs[0]
-    if i >= len(xs) - 1:
-        return vs[-1]
-    x0, x1 = xs[i], xs[i + 1]
-    return vs[i] + (vs[i + 1] - vs[i]) * (x - x0) / (x1 - x0)
-
-
-def _interp1_rate(x: float, xs: list, vs: list):
-    """Value and slope of the piecewise-linear interpolant at ``x`` (slope 0 outside the knots)."""
-    i = bisect.bisect_right(xs, x) - 1
-    if i < 0:
-        return vs[0], 0.0
-    if i >= len(xs) - 1:
-        return vs[-1], 0.0
-    x0, x1 = xs[i], xs[i + 1]
-    rate = (vs[i + 1] - vs[i]) / (x1 - x0)
-    return vs[i] + rate * (x - x0), rate
 
 
 def _readonly(a, dtype=float) -> np.ndarray:
@@ -141,15 +108,10 @@ class Segment:
     slope_deg: float = 0.0
 
     def __post_init__(self):
-        length = _finite_float("Segment", "length", self.length)
-        if length <= 0:
-            raise ValueError(f"Segment.length must be > 0 m, got {length}")
-        turn = _finite_float("Segment", "turn_deg", self.turn_deg)
-        if abs(turn) > MAX_TURN_DEG:
-            raise ValueError(f"Segment.turn_deg must be within [-{MAX_TURN_DEG:g}, {MAX_TURN_DEG:g}] deg, got {turn}")
-        slope = _finite_float("Segment", "slope_deg", self.slope_deg)
-        if abs(slope) >= MAX_SLOPE_DEG:
-            raise ValueError(f"Segment.slope_deg must be within (-{MAX_SLOPE_DEG:g}, {MAX_SLOPE_DEG:g}) deg, got {slope}")
+        length = check.positive("Segment", "length", self.length, unit="m")
+        turn = check.real("Segment", "turn_deg", self.turn_deg, low=-MAX_TURN_DEG, high=MAX_TURN_DEG, unit="deg")
+        slope = check.real("Segment", "slope_deg", self.slope_deg, low=-MAX_SLOPE_DEG, high=MAX_SLOPE_DEG,
+                           low_open=True, high_open=True, unit="deg")
         object.__setattr__(self, "length", length)
         object.__setattr__(self, "turn_deg", turn)
         object.__setattr__(self, "slope_deg", slope)
@@ -225,19 +187,12 @@ class Pipeline:
             if not isinstance(seg, Segment):
                 raise ValueError(f"Pipeline.segments[{k}] must be a Segment, got {seg!r}")
         segs = tuple(segs)
-        D = _finite_float("Pipeline", "D", self.D)
-        if D <= 0:
-            raise ValueError(f"Pipeline.D must be a diameter > 0 m, got {D}")
-        start = np.array(self.start, dtype=float)
-        if start.shape != (3,) or not np.all(np.isfinite(start)):
-            raise ValueError(f"Pipeline.start must be a finite 3-vector in m, got {self.start!r}")
-        heading_deg = _finite_float("Pipeline", "heading_deg", self.heading_deg)
-        ds = _finite_float("Pipeline", "ds", self.ds)
-        if not (0 < ds <= MAX_DS):
-            raise ValueError(f"Pipeline.ds must be a sample spacing in (0, {MAX_DS:g}] m, got {ds}")
-        blend = _finite_float("Pipeline", "slope_blend", self.slope_blend)
-        if blend < 0:
-            raise ValueError(f"Pipeline.slope_blend must be >= 0 m, got {blend}")
+        D = check.positive("Pipeline", "D", self.D, unit="m", what="a finite diameter")
+        start = check.finite_array("Pipeline", "start", self.start, (3,), what="a terrain point in m")
+        heading_deg = check.real("Pipeline", "heading_deg", self.heading_deg, unit="deg")
+        ds = check.real("Pipeline", "ds", self.ds, low=0.0, low_open=True, high=MAX_DS, unit="m",
+                        what="a finite sample spacing")
+        blend = check.nonnegative("Pipeline", "slope_blend", self.slope_blend, unit="m")
 
         lengths = np.array([seg.length for seg in segs])
         joints = np.concatenate([[0.0], np.cumsum(lengths)])
@@ -259,65 +214,18 @@ class Pipeline:
                             ("start", _readonly(start)), ("joints", _readonly(joints)), ("name", str(self.name))):
             object.__setattr__(self, name, value)
 
-        # Heading psi(s): piecewise linear through the joints (rad).
-        turns = np.radians([seg.turn_deg for seg in segs])
-        psi_knots = math.radians(heading_deg) + np.concatenate([[0.0], np.cumsum(turns)])
-        # Gradient g(s) = sin(slope): constant per segment, linear ramps at the joints.
-        g = np.sin(np.radians([seg.slope_deg for seg in segs]))
-        g_s, g_v = [0.0], [g[0]]
-        for j in range(1, len(segs)):
-            half = min(0.5 * blend, 0.5 * lengths[j - 1], 0.5 * lengths[j])
-            g_s += [joints[j] - half, joints[j] + half]
-            g_v += [g[j - 1], g[j]]
-        g_s.append(length)
-        g_v.append(g[-1])
-        self._set("_psi_s", joints)
-        self._set("_psi_v", psi_knots)
-        self._set("_g_s", np.array(g_s))
-        self._set("_g_v", np.array(g_v))
-
-        # Samples: uniform in s; positions integrated exactly between all break points.
-        n = max(1, math.ceil(length / ds - 1e-9))
-        s = np.linspace(0.0, length, n + 1)
-        fine = np.unique(np.concatenate([s, joints, self._g_s]))
-        fine = fine[(fine >= 0.0) & (fine <= length)]
-        a, b = fine[:-1], fine[1:]
-        mid, half = 0.5 * (a + b), 0.5 * (b - a)
-        nodes = mid[:, None] + half[:, None] * _GL_X[None, :]            # (M, 5)
-        t_nodes = self._tangent(nodes.ravel()).reshape(nodes.shape + (3,))
-        steps = np.einsum("m,mkj,k->mj", half, t_nodes, _GL_W)           # (M, 3)
-        cum = np.vstack([np.zeros(3), np.cumsum(steps, axis=0)])         # at fine nodes
-        idx = np.searchsorted(fine, s)
         origin = start + np.array([0.0, 0.0, 0.5 * D])
-        points = origin + cum[idx]
-        tangents = self._tangent(s)
-
-        object.__setattr__(self, "s", _readonly(s))
-        object.__setattr__(self, "points", _readonly(points))
-        object.__setattr__(self, "tangents", _readonly(tangents))
-        self._set("_h", float(s[1] - s[0]))
-        self._set("_K", len(s))
-        xy = np.ascontiguousarray(points[:, :2])
-        self._set("_xy", xy)
-        self._set("_n2", np.einsum("ij,ij->i", points, points))
-        self._set("_n2xy", np.einsum("ij,ij->i", xy, xy))
-        # Python-float copies for the scalar fast paths.
-        self._set("_pl", points.tolist())
-        self._set("_tl", tangents.tolist())
-        self._set("_psi_sl", joints.tolist())
-        self._set("_psi_vl", psi_knots.tolist())
-        self._set("_g_sl", [float(v) for v in g_s])
-        self._set("_g_vl", [float(v) for v in g_v])
+        axis = centreline.sample_axis(lengths, joints, [seg.turn_deg for seg in segs],
+                                      [seg.slope_deg for seg in segs], heading_deg, blend, origin, ds)
+        object.__setattr__(self, "_axis", axis)
+        object.__setattr__(self, "s", axis.s)
+        object.__setattr__(self, "points", axis.points)
+        object.__setattr__(self, "tangents", axis.tangents)
 
     def __reduce__(self):
         # Rebuild from the defining fields: small pickles, and the arrays stay read-only.
         return (Pipeline, (self.segments, self.D, tuple(self.start.tolist()), self.heading_deg, self.ds,
                            self.slope_blend, self.inspected, self.name))
-
-    def _set(self, name, value):
-        if isinstance(value, np.ndarray):
-            value = _readonly(value)
-        object.__setattr__(self, name, value)
 
     @classmethod
     def from_segments(cls, segments, D: float = 1.5, start=(0.0, 0.0, 0.0), heading_deg: float = 0.0,
@@ -447,7 +355,7 @@ class Pipeline:
     @property
     def sample_spacing(self) -> float:
         """Actual spacing of the samples :attr:`s`, m (<= :attr:`ds`)."""
-        return self._h
+        return self._axis.spacing
 
     @property
     def inspected_length(self) -> float:
@@ -455,16 +363,6 @@ class Pipeline:
         return self.inspected[1] - self.inspected[0]
 
     # --------------------------------------------------------------- queries
-    def _gradient(self, s):
-        return np.interp(s, self._g_s, self._g_v)
-
-    def _tangent(self, s) -> np.ndarray:
-        s = np.asarray(s, dtype=float)
-        psi = np.interp(s, self._psi_s, self._psi_v)
-        g = self._gradient(s)
-        c = np.sqrt(1.0 - g * g)
-        return np.stack([c * np.cos(psi), c * np.sin(psi), g], axis=-1)
-
     def _clip(self, s) -> np.ndarray:
         return np.clip(np.asarray(s, dtype=float), 0.0, self.length)
 
@@ -481,14 +379,7 @@ class Pipeline:
         ndarray (3,) or (N, 3)
             Axis points, m in W (cubic Hermite between the samples).
         """
-        s = self._clip(s)
-        h = self._h
-        k = np.minimum((s / h).astype(int), self._K - 2)
-        u = ((s - self.s[k]) / h)[..., None]
-        u2, u3 = u * u, u * u * u
-        P, T = self.points, self.tangents
-        return ((2 * u3 - 3 * u2 + 1) * P[k] + (u3 - 2 * u2 + u) * h * T[k]
-                + (-2 * u3 + 3 * u2) * P[k + 1] + (u3 - u2) * h * T[k + 1])
+        return centreline.hermite_points(self._axis, self._clip(s))
 
     def tangent_at(self, s) -> np.ndarray:
         """Unit tangent(s) of the axis at ``s`` (direction of increasing ``s``).
@@ -502,7 +393,7 @@ class Pipeline:
         -------
         ndarray (3,) or (N, 3)
         """
-        return self._tangent(self._clip(s))
+        return centreline.tangents(self._axis, self._clip(s))
 
     def heading_at(self, s):
         """Heading of the axis at ``s``, rad from +x_W, CCW seen from above.
@@ -511,7 +402,7 @@ class Pipeline:
         sum of the segments' ``turn_deg`` in rad. ``s`` (m) is clipped to
         ``[0, length]``; float or ndarray like ``s``.
         """
-        out = np.interp(self._clip(s), self._psi_s, self._psi_v)
+        out = centreline.heading(self._axis, self._clip(s))
         return float(out) if np.ndim(out) == 0 else out
 
     def slope_at(self, s):
@@ -519,112 +410,16 @@ class Pipeline:
 
         ``s`` (m) is clipped to ``[0, length]``; float or ndarray like ``s``.
         """
-        out = np.arcsin(self._gradient(self._clip(s)))
+        out = np.arcsin(centreline.gradient(self._axis, self._clip(s)))
         return float(out) if np.ndim(out) == 0 else out
 
-    # Scalar fast paths (pure Python floats): the simulator queries single points
-    # at the physics rate, where NumPy's per-call overhead would dominate.
-    def _point1(self, s: float):
-        h, K = self._h, self._K
-        k = min(int(s / h), K - 2)
-        u = (s - k * h) / h
-        u2 = u * u
-        u3 = u2 * u
-        c0, c1, c2, c3 = 2 * u3 - 3 * u2 + 1, (u3 - 2 * u2 + u) * h, -2 * u3 + 3 * u2, (u3 - u2) * h
-        a, ta, b, tb = self._pl[k], self._tl[k], self._pl[k + 1], self._tl[k + 1]
-        return [c0 * a[i] + c1 * ta[i] + c2 * b[i] + c3 * tb[i] for i in range(3)]
-
-    def _gradient1(self, s: float) -> float:
-        return _interp1(s, self._g_sl, self._g_vl)
-
-    def _tangent1(self, s: float):
-        psi = _interp1(s, self._psi_sl, self._psi_vl)
-        g = self._gradient1(s)
-        c = math.sqrt(1.0 - g * g)
-        return [c * math.cos(psi), c * math.sin(psi), g]
-
-    def _tangent_rate1(self, s: float):
-        """Unit tangent ``t`` and its derivative ``dt/ds`` (curvature vector) at ``s``."""
-        psi, dpsi = _interp1_rate(s, self._psi_sl, self._psi_vl)
-        g, dg = _interp1_rate(s, self._g_sl, self._g_vl)
-        c = math.sqrt(1.0 - g * g)
-        dc = -g * dg / c
-        cp, sp = math.cos(psi), math.sin(psi)
-        return [c * cp, c * sp, g], [dc * cp - c * sp * dpsi, dc * sp + c * cp * dpsi, dg]
-
-    def _refine(self, q: list, dims: int, s: float) -> float:
-        """Newton steps on ``(p(s) - q) . t(s) = 0`` (in 3D or the ground plane) from the polyline's ``s``.
-
-        The polyline's answer is off by up to ``d h kappa / 2`` for a point at
-        distance ``d`` (its kinks); two or three steps make it exact. The
-        steps stay within two samples of the start, and are skipped near a
-        centre of curvature (``d kappa`` near 1), where the answer is not unique.
-        """
-        h, L = self._h, self.length
-        s0 = s
-        for _ in range(3):
-            c = self._point1(s)
-            t, dt = self._tangent_rate1(s)
-            f = fp = 0.0
-            for i in range(dims):
-                r = c[i] - q[i]
-                f += r * t[i]
-                fp += t[i] * t[i] + r * dt[i]
-            if fp < 0.1:
-                break
-            step = -f / fp
-            s = min(max(s + step, s0 - 2 * h, 0.0), s0 + 2 * h, L)
-            if abs(step) < 1e-6:          # quadratic convergence: what is left is ~kappa * step^2
-                break
-        return s
+    def _point1(self, s: float) -> list:
+        """Axis point ``[x, y, z]`` (m in W) at one arc length ``s`` (m, float) in ``[0, length]``."""
+        return centreline.point1(self._axis, s)
 
     def _closest(self, p: np.ndarray, dims: int, s_hint):
-        """Closest point of the sampled polyline (in 3D or in the ground plane) to ``p``.
-
-        The closest sample is found with one matrix-vector product
-        (``|P_k - q|^2 = |P_k|^2 - 2 P_k . q + |q|^2``), then the two chords
-        that meet there are projected on, and Newton steps on the smooth
-        centreline finish the job (:meth:`_refine`). Returns ``(s, beyond)``: the arc
-        length of the closest polyline point, and how far (m) the projection of
-        ``p`` falls before the start (< 0) or after the end (> 0) of the pipe,
-        0 in between.
-        """
-        P, n2 = (self.points, self._n2) if dims == 3 else (self._xy, self._n2xy)
-        q = p[:dims]
-        K, h = self._K, self._h
-        lo, hi = 0, K
-        if s_hint is not None:
-            w = int((NEAREST_WINDOW + self.D) / h) + 2
-            k0 = int(min(max(float(s_hint), 0.0), self.length) / h)
-            lo, hi = max(0, k0 - w), min(K, k0 + w + 1)
-        j = int(np.argmin(n2[lo:hi] - 2.0 * (P[lo:hi] @ q)))
-        if s_hint is not None and ((j == 0 and lo > 0) or (j == hi - lo - 1 and hi < K)):
-            return self._closest(p, dims, None)       # minimum on the window's edge: search all
-        k = lo + j
-        ql = q.tolist()
-        pl = self._pl
-        best_d2, best_s, best_beyond = math.inf, 0.0, 0.0
-        for c in (k - 1, k):                          # the two chords that meet at sample k
-            if c < 0 or c > K - 2:
-                continue
-            a, b = pl[c], pl[c + 1]
-            e = [b[i] - a[i] for i in range(dims)]
-            r0 = [ql[i] - a[i] for i in range(dims)]
-            ee = sum(x * x for x in e)
-            u_raw = sum(r0[i] * e[i] for i in range(dims)) / ee
-            u = min(max(u_raw, 0.0), 1.0)
-            d2 = sum((r0[i] - u * e[i]) ** 2 for i in range(dims))
-            if d2 < best_d2:
-                beyond = 0.0
-                if c == 0 and u_raw < 0:
-                    beyond = u_raw * math.sqrt(ee)
-                elif c == K - 2 and u_raw > 1:
-                    beyond = (u_raw - 1.0) * math.sqrt(ee)
-                best_d2, best_s, best_beyond = d2, (c + u) * h, beyond
-        s = min(best_s, self.length)
-        if best_beyond == 0.0:
-            s = self._refine(ql, dims, s)
-        return s, best_beyond
+        """:func:`vs_lib.world.centreline.closest` within +-(:data:`NEAREST_WINDOW` + D) of ``s_hint``."""
+        return centreline.closest(self._axis, p, dims, s_hint, NEAREST_WINDOW + self.D)
 
     def nearest(self, p, s_hint: float | None = None):
         """Closest point of the pipe axis to a point ``p``.
@@ -666,7 +461,7 @@ class Pipeline:
         c = self._point1(s)
         x, y, z = p.tolist()
         dist = math.sqrt((x - c[0]) ** 2 + (y - c[1]) ** 2 + (z - c[2]) ** 2)
-        return s, np.array(c), np.array(self._tangent1(s)), dist
+        return s, np.array(c), np.array(centreline.tangent1(self._axis, s)), dist
 
     def nearest_xy(self, p, s_hint: float | None = None):
         """Axis point horizontally nearest to ``p``: the pipe's point under or beside it.
@@ -762,7 +557,7 @@ class Pipeline:
         if beyond == 0.0:
             lateral = math.hypot(x - axis[0], y - axis[1])
             if lateral < R:
-                g = self._gradient1(s)
+                g = centreline.gradient1(self._axis, s)
                 top = axis[2] + math.sqrt(R * R - lateral * lateral) / math.sqrt(1.0 - g * g)
                 if z < top:
                     return BELOW_PIPE_TOP
@@ -793,8 +588,9 @@ class Pipeline:
         max_length = float(max_length)
         if not (max_length > 0 and math.isfinite(max_length)):
             raise ValueError(f"max_length must be > 0 m, got {max_length}")
-        m = max(1, int(math.floor(max_length / self._h + 1e-9)))
-        idx = np.arange(0, self._K, m)
-        if idx[-1] != self._K - 1:
-            idx = np.append(idx, self._K - 1)
+        K = self._axis.n_samples
+        m = max(1, int(math.floor(max_length / self._axis.spacing + 1e-9)))
+        idx = np.arange(0, K, m)
+        if idx[-1] != K - 1:
+            idx = np.append(idx, K - 1)
         return self.points[idx[:-1]].copy(), self.points[idx[1:]].copy()

@@ -40,42 +40,10 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from vs_lib import validation as check
+
 
 # --------------------------------------------------------------------- helpers
-def _vec3(owner: str, name: str, value) -> tuple:
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{owner}.{name} must be a 3-vector, got {value!r}") from None
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{owner}.{name} must be a finite 3-vector, got {value!r}")
-    return tuple(float(v) for v in a)
-
-
-def _real(owner: str, name: str, value, low=None, high=None, low_open=False, unit="") -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{owner}.{name} must be a real number, got {value!r}") from None
-    ok = math.isfinite(v)
-    if ok and low is not None:
-        ok = v > low if low_open else v >= low
-    if ok and high is not None:
-        ok = v <= high
-    if not ok:
-        lo = "" if low is None else (f"> {low:g}" if low_open else f">= {low:g}")
-        hi = "" if high is None else f"<= {high:g}"
-        rng = " and ".join(x for x in (lo, hi) if x) or "finite"
-        raise ValueError(f"{owner}.{name} must be {rng} {unit}".rstrip() + f", got {value!r}")
-    return v
-
-
-def _check_rng(rng) -> np.random.Generator:
-    if not isinstance(rng, np.random.Generator):
-        raise TypeError(f"rng must be a numpy.random.Generator (e.g. numpy.random.default_rng(seed)), got {rng!r}")
-    return rng
-
-
 def _point(p) -> np.ndarray:
     p = np.asarray(p, dtype=float)
     if p.shape != (3,):
@@ -118,7 +86,7 @@ class _Wind:
 
     def reset(self, rng: np.random.Generator) -> None:
         """Start a new realisation; all later random draws come from ``rng``."""
-        self._rng = _check_rng(rng)
+        self._rng = check.generator(f"{type(self).__name__}.reset", "rng", rng)
         self._t = None
         self._reset_state()
 
@@ -208,7 +176,7 @@ class ConstantWindParams:
     velocity: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
-        object.__setattr__(self, "velocity", _vec3("ConstantWindParams", "velocity", self.velocity))
+        object.__setattr__(self, "velocity", check.vector("ConstantWindParams", "velocity", self.velocity, unit="m/s"))
 
     def build(self) -> "ConstantWind":
         return ConstantWind.from_params(self)
@@ -259,7 +227,7 @@ class GaussianGustParams:
 
     def __post_init__(self):
         owner = "GaussianGustParams"
-        object.__setattr__(self, "mean", _vec3(owner, "mean", self.mean))
+        object.__setattr__(self, "mean", check.vector(owner, "mean", self.mean, unit="m/s"))
         var = np.broadcast_to(np.asarray(self.variance, dtype=float), (3,)) if np.ndim(self.variance) == 0 \
             else np.asarray(self.variance, dtype=float)
         if var.shape != (3,) or not np.all(np.isfinite(var)) or np.any(var < 0):
@@ -267,7 +235,7 @@ class GaussianGustParams:
                              f"got {self.variance!r}")
         object.__setattr__(self, "variance", tuple(float(v) for v in var))
         object.__setattr__(self, "correlation_time",
-                           _real(owner, "correlation_time", self.correlation_time, low=0.0, low_open=True, unit="s"))
+                           check.positive(owner, "correlation_time", self.correlation_time, unit="s"))
         object.__setattr__(self, "stationary_start", bool(self.stationary_start))
 
     @property
@@ -371,24 +339,23 @@ class FanJetParams:
 
     def __post_init__(self):
         owner = "FanJetParams"
-        object.__setattr__(self, "position", _vec3(owner, "position", self.position))
-        d = np.array(_vec3(owner, "direction", self.direction))
+        object.__setattr__(self, "position", check.vector(owner, "position", self.position, unit="m"))
+        d = np.array(check.vector(owner, "direction", self.direction))
         nd = float(np.linalg.norm(d))
         if nd < 1e-12:
             raise ValueError(f"{owner}.direction must be a non-zero 3-vector, got {self.direction!r}")
         object.__setattr__(self, "direction", tuple(float(v) for v in d / nd))
-        object.__setattr__(self, "exit_speed", _real(owner, "exit_speed", self.exit_speed, low=0.0, unit="m/s"))
+        object.__setattr__(self, "exit_speed", check.nonnegative(owner, "exit_speed", self.exit_speed, unit="m/s"))
         object.__setattr__(self, "exit_radius",
-                           _real(owner, "exit_radius", self.exit_radius, low=0.0, low_open=True, unit="m"))
-        a = _real(owner, "spread_angle_deg", self.spread_angle_deg, low=0.0, low_open=True, unit="deg")
-        if a >= 45.0:
-            raise ValueError(f"{owner}.spread_angle_deg must be > 0 and < 45 deg, got {self.spread_angle_deg!r}")
-        object.__setattr__(self, "spread_angle_deg", a)
+                           check.positive(owner, "exit_radius", self.exit_radius, unit="m"))
+        object.__setattr__(self, "spread_angle_deg",
+                           check.real(owner, "spread_angle_deg", self.spread_angle_deg, low=0.0, low_open=True,
+                                      high=45.0, high_open=True, unit="deg"))
         object.__setattr__(self, "turbulence_intensity",
-                           _real(owner, "turbulence_intensity", self.turbulence_intensity, low=0.0, high=1.0))
+                           check.real(owner, "turbulence_intensity", self.turbulence_intensity, low=0.0, high=1.0))
         object.__setattr__(self, "turbulence_time",
-                           _real(owner, "turbulence_time", self.turbulence_time, low=0.0, low_open=True, unit="s"))
-        object.__setattr__(self, "background", _vec3(owner, "background", self.background))
+                           check.positive(owner, "turbulence_time", self.turbulence_time, unit="s"))
+        object.__setattr__(self, "background", check.vector(owner, "background", self.background, unit="m/s"))
 
     def build(self) -> "FanJet":
         return FanJet.from_params(self)
