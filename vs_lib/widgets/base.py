@@ -1,5 +1,7 @@
-"""What the widget panels share: output items (a figure as PNG, an error message, a table of
-metrics), the slider factory and the display of a panel object.
+"""The output items of the widget panels: a figure as PNG, an error message, a table of metrics.
+
+The panel base class, its control table and the binding of controls to a
+configuration are in :mod:`vs_lib.widgets.panel`.
 
 The panels put the output dicts into ``ipywidgets.Output.outputs`` directly, so
 they render the same in a Jupyter kernel and headless (tests), and no pyplot
@@ -12,7 +14,6 @@ import base64
 import html
 import io
 
-import ipywidgets as ipw
 from matplotlib.figure import Figure
 
 from vs_lib.sim.log import TIMEOUT
@@ -65,20 +66,3 @@ def show_error(message_widget, output_widget, prefix: str, text: str) -> None:
     """Show an error in a panel: red in its status line (an ``HTML`` widget) and in its ``Output``."""
     message_widget.value = f'<span style="color:#a00000"><b>{html.escape(prefix)}:</b> {html.escape(text)}</span>'
     output_widget.outputs = (text_output(f"{prefix}: {text}"),)
-
-
-def float_slider(value, lo, hi, step, description, fmt=".2f", *, label_em: float = 12, width_em: float = 30):
-    """A ``FloatSlider`` that runs its callback on release (``continuous_update=False``).
-
-    ``label_em`` and ``width_em`` are the description and total widths, em.
-    """
-    return ipw.FloatSlider(value=value, min=lo, max=hi, step=step, description=description,
-                           continuous_update=False, readout_format=fmt,
-                           style={"description_width": f"{label_em:g}em"}, layout=ipw.Layout(width=f"{width_em:g}em"))
-
-
-class PanelDisplay:
-    """Mixin: a panel object displays as its ``widget`` (the last expression of a cell shows it)."""
-
-    def _repr_mimebundle_(self, **kwargs):
-        return self.widget._repr_mimebundle_(**kwargs)

@@ -1,17 +1,17 @@
-"""Interactive panels for the notebooks (ipywidgets 8; nothing in the core imports this module).
+"""The camera panel: place the vehicle over a straight pipe with sliders and see the camera view (ipywidgets 8).
 
-The panels render matplotlib figures to PNG and put them into a
-``widgets.Output`` by setting its ``outputs`` directly, so they work the same
-inside a Jupyter kernel and headless (tests), and leave no pyplot figures open.
+Nothing in the core imports this module. The panel renders the matplotlib
+figure to PNG into a ``widgets.Output`` (:mod:`vs_lib.widgets.base`), so it
+works the same inside a Jupyter kernel and headless (tests), and leaves no
+pyplot figures open.
 """
 
 from __future__ import annotations
 
-import functools
+import dataclasses
 import html
 import math
 
-import ipywidgets as ipw
 import numpy as np
 from matplotlib.figure import Figure
 
@@ -20,8 +20,8 @@ from vs_lib.model.features import FeatureRows
 from vs_lib.model.geometry import rotation_wb
 from vs_lib.plots.camera_view import draw_camera_view
 from vs_lib.sensing.silhouette import PipeView, observe_cylinder
-from vs_lib.widgets.base import PanelDisplay, float_slider, show_error
-from vs_lib.widgets.base import png_output as _png_output
+from vs_lib.widgets.base import png_output
+from vs_lib.widgets.panel import Control, Panel
 
 #: Pipe diameter of the paper's simulation, m (Table II, S).
 DEFAULT_D = 1.5
@@ -33,14 +33,51 @@ DEFAULT_D = 1.5
 DEFAULT_HEIGHT = 2.4
 
 
-class CameraPanel(PanelDisplay):
+@dataclasses.dataclass(frozen=True)
+class CameraPose:
+    """The body pose the camera panel's sliders set.
+
+    Attributes
+    ----------
+    lateral : float
+        Offset ``y`` of the body origin, m (world frame, + to the left of the pipe seen from behind).
+    height : float
+        Height of the body origin above the pipe axis, m.
+    yaw, roll, pitch : float
+        Euler angles, deg (ZYX as in :func:`vs_lib.model.geometry.rotation_wb`).
+    """
+
+    lateral: float = 0.0
+    height: float = DEFAULT_HEIGHT
+    yaw: float = 0.0
+    roll: float = 0.0
+    pitch: float = 0.0
+
+    def body_pose(self, D: float):
+        """Body position ``p_WB`` (3,) m and attitude ``R_WB`` (3, 3) over a pipe of diameter ``D`` on the ground."""
+        p_WB = np.array([0.0, self.lateral, 0.5 * D + self.height])
+        psi = np.radians([self.roll, self.pitch, self.yaw])
+        return p_WB, rotation_wb(psi)
+
+
+def camera_controls(height: float = DEFAULT_HEIGHT) -> tuple[Control, ...]:
+    """The camera panel's table; the height slider reaches at least ``height``."""
+    return (
+        Control("lateral", "lateral offset", "float", "lateral", (-3.0, 3.0, 0.05), unit="m"),
+        Control("height", "height above axis", "float", "height", (0.1, max(8.0, float(height)), 0.05), unit="m"),
+        Control("yaw", "yaw", "float", "yaw", (-80.0, 80.0, 1.0), unit="deg"),
+        Control("roll", "roll", "float", "roll", (-30.0, 30.0, 1.0), unit="deg"),
+        Control("pitch", "pitch", "float", "pitch", (-30.0, 30.0, 1.0), unit="deg"),
+    )
+
+
+class CameraPanel(Panel):
     """Sliders that place the vehicle over a straight pipe and show the camera view.
 
     The pipe lies on the ground (world ``z = 0``) along the world x axis: its
-    axis is the line ``y = 0, z = D/2``. The sliders set the body pose: lateral
-    offset ``y`` (m, world frame, + to the left of the pipe seen from behind),
-    height of the body origin above the pipe axis (m), and the Euler angles
-    roll, pitch, yaw (deg, ZYX as in :func:`vs_lib.model.geometry.rotation_wb`).
+    axis is the line ``y = 0, z = D/2``. The sliders (:func:`camera_controls`)
+    set a :class:`CameraPose`: lateral offset ``y`` (m), height of the body
+    origin above the pipe axis (m), and the Euler angles roll, pitch, yaw (deg).
 
     Attributes
     ----------
@@ -49,13 +86,16 @@ class CameraPanel(PanelDisplay):
         Pipe diameter, m.
     rows : FeatureRows
         Rows of ``eta1`` and ``eta2``.
-    sliders : dict of str -> ipywidgets.FloatSlider
+    controls : dict of str -> ipywidgets.FloatSlider
         Keys ``"lateral"``, ``"height"``, ``"yaw"``, ``"roll"``, ``"pitch"``;
-        ``continuous_update=False``, so a drag redraws once on release.
+        ``continuous_update=False``, so a drag redraws once on release
+        (also reachable as ``sliders``).
     output : ipywidgets.Output
         Holds the rendered view (PNG) or the error message.
     message : ipywidgets.HTML
         Status line: empty when the pipe is fully in view, otherwise why not.
+    config : CameraPose or None
+        The pose of the last view.
     view : PipeView or None
         The view of the last :meth:`update`; None if it failed.
     error : str or None
@@ -63,6 +103,9 @@ class CameraPanel(PanelDisplay):
     widget : ipywidgets.VBox
         The panel to display (displaying the panel object shows it too).
     """
+
+    error_prefix = "No view"
+    control_width = "18em"
 
     def __init__(self, camera: Camera | None = None, D: float = DEFAULT_D, height: float = DEFAULT_HEIGHT):
         self.camera = Camera.paper_sim() if camera is None else camera
@@ -74,60 +117,30 @@ class CameraPanel(PanelDisplay):
             raise ValueError(f"height must be a body height above the pipe axis in [0.1, 20] m, got {height!r}")
         self.D = float(D)
         self.rows = FeatureRows.for_camera(self.camera)
-        self.view: PipeView | None = None
-        self.error: str | None = None
+        super().__init__(CameraPose(height=float(height)), camera_controls(height))
 
-        slider = functools.partial(float_slider, label_em=9, width_em=26)
+    @property
+    def view(self) -> PipeView | None:
+        """The view of the last :meth:`update` (its :attr:`result`); None if it failed."""
+        return self.result
 
-        self.sliders = {
-            "lateral": slider(0.0, -3.0, 3.0, 0.05, "lateral offset (m)"),
-            "height": slider(float(height), 0.1, max(8.0, float(height)), 0.05, "height above axis (m)"),
-            "yaw": slider(0.0, -80.0, 80.0, 1.0, "yaw (deg)"),
-            "roll": slider(0.0, -30.0, 30.0, 1.0, "roll (deg)"),
-            "pitch": slider(0.0, -30.0, 30.0, 1.0, "pitch (deg)"),
-        }
-        self.output = ipw.Output()
-        self.message = ipw.HTML(value="")
-        for s in self.sliders.values():
-            s.observe(self._on_change, names="value")
-        self.widget = ipw.VBox([ipw.VBox(list(self.sliders.values())), self.message, self.output])
-        self.update()
-
-    # ------------------------------------------------------------------ pose
     def pose(self):
         """Body position ``p_WB`` (3,) m and attitude ``R_WB`` (3, 3) of the slider values."""
-        s = {k: w.value for k, w in self.sliders.items()}
-        p_WB = np.array([0.0, s["lateral"], 0.5 * self.D + s["height"]])
-        psi = np.radians([s["roll"], s["pitch"], s["yaw"]])
-        return p_WB, rotation_wb(psi)
+        return self.configuration().body_pose(self.D)
 
-    def _on_change(self, _change):
-        self.update()
+    def run(self, config: CameraPose) -> PipeView:
+        """The exact view of the pipe from ``config``.
 
-    def _fail(self, message: str) -> None:
-        self.view = None
-        self.error = message
-        show_error(self.message, self.output, "No view", message)
-
-    def update(self) -> PipeView | None:
-        """Recompute the view from the sliders and redraw it into :attr:`output`.
-
-        A setting with no view (camera inside the pipe, pipe seen across the
-        image) shows its reason in the panel instead of raising.
-
-        Returns
-        -------
-        PipeView or None
-            The new :attr:`view` (None if the setting has no view).
+        A pose with no view (camera inside the pipe, pipe seen across the
+        image) raises ValueError, which :meth:`update` shows in the panel.
         """
-        p_WB, R_WB = self.pose()
-        try:
-            view = observe_cylinder(self.camera, p_WB, R_WB, p0=[0.0, 0.0, 0.5 * self.D],
-                                    axis=[1.0, 0.0, 0.0], D=self.D, rows=self.rows)
-        except ValueError as exc:
-            self._fail(str(exc))
-            return None
-        self.view = view
+        p_WB, R_WB = config.body_pose(self.D)
+        return observe_cylinder(self.camera, p_WB, R_WB, p0=[0.0, 0.0, 0.5 * self.D],
+                                axis=[1.0, 0.0, 0.0], D=self.D, rows=self.rows)
+
+    def redraw(self) -> None:
+        """Draw the view; a partial view draws with a warning in the status line."""
+        view, pose = self.result, self.config
         if view.visible:
             self.error = None
             self.message.value = ""
@@ -138,12 +151,10 @@ class CameraPanel(PanelDisplay):
         cam = self.camera
         fig = Figure(figsize=(6.4, 6.4 * cam.height / cam.width + 1.0), layout="constrained")
         ax = fig.add_subplot()
-        s = {k: w.value for k, w in self.sliders.items()}
         draw_camera_view(view, cam, ax=ax,
-                         title=(f"offset {s['lateral']:+.2f} m, height {s['height']:.2f} m, "
-                                f"yaw {s['yaw']:+.0f}, roll {s['roll']:+.0f}, pitch {s['pitch']:+.0f} deg"))
-        self.output.outputs = (_png_output(fig, f"camera view: chi = {np.round(view.chi, 4).tolist()}"),)
-        return view
+                         title=(f"offset {pose.lateral:+.2f} m, height {pose.height:.2f} m, "
+                                f"yaw {pose.yaw:+.0f}, roll {pose.roll:+.0f}, pitch {pose.pitch:+.0f} deg"))
+        self.output.outputs = (png_output(fig, f"camera view: chi = {np.round(view.chi, 4).tolist()}"),)
 
 
 def camera_panel(camera: Camera | None = None, D: float = DEFAULT_D, height: float = DEFAULT_HEIGHT) -> CameraPanel:

@@ -1,54 +1,91 @@
 """The baseline-controller panel for the notebooks (ipywidgets 8; nothing in the core imports this module).
 
-Like the panels of :mod:`vs_lib.widgets.camera` it renders a matplotlib figure to
-PNG and puts it into a ``widgets.Output`` by setting its ``outputs``
-directly, so it works the same in a Jupyter kernel and headless (tests), and
-leaves no pyplot figures open; a setting that cannot run shows its message in
-the panel instead of raising.
+Like every panel (:class:`vs_lib.widgets.panel.Panel`) it renders a matplotlib
+figure to PNG into a ``widgets.Output``, so it works the same in a Jupyter
+kernel and headless (tests), and leaves no pyplot figures open; a setting
+that cannot run shows its message in the panel instead of raising.
 """
 
 from __future__ import annotations
 
-import functools
+import dataclasses
 import html
 import math
 
-import ipywidgets as ipw
 from matplotlib.figure import Figure
 
 from vs_lib import sim
-from vs_lib.controllers.ibvs import IBVSController, IBVSParams
-from vs_lib.controllers.ibvs_mpc import IBVSMPCController, IBVSMPCParams
+from vs_lib.controllers.ibvs import IBVSParams
+from vs_lib.controllers.ibvs_mpc import IBVSMPCParams
+from vs_lib.controllers.registry import ControllerSpec, make_controller
 from vs_lib.plots.control import plot_commands
 from vs_lib.plots.mission import plot_features
 from vs_lib.sim import scenarios
-from vs_lib.widgets.base import (
-    PanelDisplay,
-    float_slider,
-    mission_rows,
-    show_error,
-    table_output,
-)
-from vs_lib.widgets.base import png_output as _png_output
+from vs_lib.widgets.base import mission_rows, png_output, table_output
+from vs_lib.widgets.panel import Control, Panel
 
 #: Controllers of the dropdown.
 CONTROLLERS = ("ibvs", "ibvs-mpc")
 #: Sideways start offset of every run, m: a visible initial error to correct.
 START_LATERAL = 0.3
-#: Which sliders each controller uses (the others are disabled).
-_USES = {"ibvs": ("lambda_theta", "lambda_r"), "ibvs-mpc": ("phi_theta", "phi_r", "psi_omega_xy")}
 
 
-def _html_table(rows) -> dict:
-    return table_output(rows, key_width=28)
+@dataclasses.dataclass(frozen=True)
+class BaselineSettings:
+    """What the baseline panel's controls set.
+
+    Attributes
+    ----------
+    controller : str
+        One of :data:`CONTROLLERS`.
+    ibvs : IBVSParams
+        Flown by ``"ibvs"``.
+    ibvs_mpc : IBVSMPCParams
+        Flown by ``"ibvs-mpc"``.
+    wind : bool
+        The paper's wind (3 m/s along +y_W, variance 0.04 (m/s)^2).
+    """
+
+    controller: str = "ibvs"
+    ibvs: IBVSParams = IBVSParams()
+    ibvs_mpc: IBVSMPCParams = IBVSMPCParams()
+    wind: bool = False
+
+    def __post_init__(self):
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f"BaselineSettings.controller must be one of {CONTROLLERS}, got {self.controller!r}")
+
+    def controller_spec(self) -> ControllerSpec:
+        """The :class:`~vs_lib.controllers.ControllerSpec` of :attr:`controller` with its parameters."""
+        if self.controller == "ibvs":
+            return ControllerSpec("ibvs", ibvs=self.ibvs)
+        return ControllerSpec("ibvs-mpc", ibvs_mpc=self.ibvs_mpc)
 
 
-class BaselinePanel(PanelDisplay):
+_IBVS_ONLY = ("controller", ("ibvs",))
+_MPC_ONLY = ("controller", ("ibvs-mpc",))
+
+#: The baseline panel's table (see :class:`BaselinePanel`).
+BASELINE_CONTROLS = (
+    Control("controller", "controller", "choice", "controller", CONTROLLERS),
+    Control("lambda_theta", "IBVS λ_θ", "float", "ibvs.gain[0]", (-1.0, 3.0, 0.05), unit="1/s",
+            enabled_by=_IBVS_ONLY),
+    Control("lambda_r", "IBVS λ_r", "float", "ibvs.gain[1]", (-1.0, 3.0, 0.05), unit="1/s", enabled_by=_IBVS_ONLY),
+    Control("phi_theta", "MPC φ_θ", "float", "ibvs_mpc.phi[0]", (-0.5, 3.0, 0.05), enabled_by=_MPC_ONLY),
+    Control("phi_r", "MPC φ_r", "float", "ibvs_mpc.phi[1]", (-0.5, 3.0, 0.05), enabled_by=_MPC_ONLY),
+    Control("psi_omega_xy", "MPC ψ on ω_x, ω_y", "float", ("ibvs_mpc.psi_nu[3]", "ibvs_mpc.psi_nu[4]"),
+            (0.0, 10.0, 0.05), enabled_by=_MPC_ONLY),
+    Control("wind", "paper's wind (3 m/s, +y_W)", "toggle", "wind",
+            tooltip="mean 3 m/s along +y_W, variance 0.04 (m/s)^2"),
+)
+
+
+class BaselinePanel(Panel):
     """A controller dropdown, its gains or weights, a wind toggle; each change flies a mission and redraws.
 
     A run is ``sim.run(scenarios.paper_sim(wind=..., t_max=t_max,
-    start_lateral=0.3), controller, seed=0)`` with ``controller`` either
-    ``IBVSController(IBVSParams(gain=(lambda_theta, lambda_r)))`` or
+    start_lateral=0.3), make_controller(settings.controller_spec()), seed=0)``,
+    i.e. ``IBVSController(IBVSParams(gain=(lambda_theta, lambda_r)))`` or
     ``IBVSMPCController(IBVSMPCParams(phi=(phi_theta, phi_r), psi_nu=...))``,
     where ``psi_nu`` is the default with its roll- and pitch-rate entries
     replaced by the slider value. The vehicle starts 0.3 m to the left of the
@@ -57,10 +94,10 @@ class BaselinePanel(PanelDisplay):
     commands (:func:`vs_lib.plots.control.plot_commands`); a table gives the
     metrics.
 
-    Widget keys and what they set:
+    Widget keys and what they set (:data:`BASELINE_CONTROLS`, fields of a :class:`BaselineSettings`):
 
     * ``"controller"``: dropdown, ``"ibvs"`` or ``"ibvs-mpc"``; the sliders of
-      the other controller are disabled.
+      the other controller are disabled (and leave its parameters at their defaults).
     * ``"lambda_theta"``, ``"lambda_r"``: the IBVS decay rates, 1/s (must be
       > 0: a value <= 0 shows the error).
     * ``"phi_theta"``, ``"phi_r"``: the MPC's feature weights (Table III;
@@ -75,12 +112,15 @@ class BaselinePanel(PanelDisplay):
         Simulated time of a run, s.
     pipeline : vs_lib.world.pipeline.Pipeline or None
         The track (None: the default eight-segment track).
-    sliders : dict of str -> ipywidgets widget
-        The keys above; ``continuous_update=False``, so a drag runs once on release.
+    controls : dict of str -> ipywidgets widget
+        The keys above (also reachable as ``sliders``); ``continuous_update=False``,
+        so a drag runs once on release.
     output : ipywidgets.Output
         Holds the figure (PNG) and the metrics table, or the error message.
     message : ipywidgets.HTML
         Status line: the RMSEs of the last run, or the error.
+    config : BaselineSettings or None
+        The settings of the last run (None if they were invalid).
     scenario : Scenario or None
         The scenario of the last run (None if it could not be built).
     controller : IBVSController or IBVSMPCController or None
@@ -93,6 +133,8 @@ class BaselinePanel(PanelDisplay):
         The panel to display (displaying the panel object shows it too).
     """
 
+    control_width = "18em"
+
     def __init__(self, t_max: float = 20.0, pipeline=None, run: bool = True):
         if not (isinstance(t_max, (int, float)) and math.isfinite(t_max) and t_max > 0):
             raise ValueError(f"t_max must be a simulated time > 0 s, got {t_max!r}")
@@ -100,99 +142,29 @@ class BaselinePanel(PanelDisplay):
         self.pipeline = pipeline
         self.scenario = None
         self.controller = None
-        self.result = None
-        self.error: str | None = None
-        d_ibvs, d_mpc = IBVSParams(), IBVSMPCParams()
-        style = {"description_width": "14em"}
-        layout = ipw.Layout(width="32em")
+        super().__init__(BaselineSettings(), BASELINE_CONTROLS, run=run)
 
-        fslider = functools.partial(float_slider, label_em=14, width_em=32)
+    def starting(self) -> None:
+        """Forget the scenario and the controller of the previous run."""
+        self.scenario = None
+        self.controller = None
 
-        self.sliders = {
-            "controller": ipw.Dropdown(options=list(CONTROLLERS), value="ibvs", description="controller",
-                                       style=style, layout=layout),
-            "lambda_theta": fslider(d_ibvs.gain[0], -1.0, 3.0, 0.05, "IBVS λ_θ (1/s)"),
-            "lambda_r": fslider(d_ibvs.gain[1], -1.0, 3.0, 0.05, "IBVS λ_r (1/s)"),
-            "phi_theta": fslider(d_mpc.phi[0], -0.5, 3.0, 0.05, "MPC φ_θ"),
-            "phi_r": fslider(d_mpc.phi[1], -0.5, 3.0, 0.05, "MPC φ_r"),
-            "psi_omega_xy": fslider(d_mpc.psi_nu[3], 0.0, 10.0, 0.05, "MPC ψ on ω_x, ω_y"),
-            "wind": ipw.ToggleButton(value=False, description="paper's wind (3 m/s, +y_W)", icon="flag",
-                                     tooltip="mean 3 m/s along +y_W, variance 0.04 (m/s)^2"),
-        }
-        self.output = ipw.Output()
-        self.message = ipw.HTML(value="")
-        for s in self.sliders.values():
-            s.observe(self._on_change, names="value")
-        self.widget = ipw.VBox([ipw.VBox(list(self.sliders.values())), self.message, self.output])
-        self._enable()
-        if run:
-            self.update()
-
-    # ---------------------------------------------------------------- inputs
-    def _enable(self) -> None:
-        used = _USES[self.sliders["controller"].value]
-        for key in ("lambda_theta", "lambda_r", "phi_theta", "phi_r", "psi_omega_xy"):
-            self.sliders[key].disabled = key not in used
-
-    def build_controller(self):
-        """The selected controller with the slider values (raises ValueError if a value is invalid)."""
-        s = {k: w.value for k, w in self.sliders.items()}
-        if s["controller"] == "ibvs":
-            return IBVSController(IBVSParams(gain=(float(s["lambda_theta"]), float(s["lambda_r"]))))
-        psi = list(IBVSMPCParams().psi_nu)
-        psi[3] = psi[4] = float(s["psi_omega_xy"])
-        return IBVSMPCController(IBVSMPCParams(phi=(float(s["phi_theta"]), float(s["phi_r"])), psi_nu=tuple(psi)))
-
-    def build_scenario(self):
-        """``scenarios.paper_sim`` with the wind toggle, ``t_max`` and the 0.3 m start offset."""
-        return scenarios.paper_sim(wind=bool(self.sliders["wind"].value), t_max=self.t_max,
-                                   start_lateral=START_LATERAL, pipeline=self.pipeline)
-
-    def _on_change(self, _change):
-        self._enable()
-        self.update()
-
-    def _fail(self, message: str) -> None:
-        self.result = None
-        self.error = message
-        show_error(self.message, self.output, "Cannot run", message)
-
-    def update(self):
-        """Fly one mission with the widget values and redraw :attr:`output`.
-
-        An invalid setting (``IBVSParams`` or ``IBVSMPCParams`` raises
-        ValueError, e.g. a gain <= 0) shows its message in the panel instead
-        of raising.
-
-        Returns
-        -------
-        vs_lib.sim.log.Result or None
-            The new :attr:`result` (None if the setting is invalid).
-        """
-        try:
-            self.controller = None
-            self.scenario = None
-            self.controller = self.build_controller()
-            self.scenario = self.build_scenario()
-            res = sim.run(self.scenario, self.controller, seed=0)
-        except ValueError as exc:
-            self._fail(str(exc))
-            return None
-        self.result, self.error = res, None
-        self._draw(self.scenario, res)
-        m = res.metrics
-        self.message.value = (f"{html.escape(res.controller)}: RMSE theta {m['rmse_theta']:.4f} rad, "
-                              f"r {m['rmse_r']:.4f} ({m['sim_time_s']:.1f} s simulated in "
-                              f"{m['wall_time_s']:.2f} s)")
-        return res
+    def run(self, config: BaselineSettings):
+        """Fly ``config``'s controller from 0.3 m beside the pipe, seed 0."""
+        self.controller = make_controller(config.controller_spec())
+        self.scenario = scenarios.paper_sim(wind=config.wind, t_max=self.t_max, start_lateral=START_LATERAL,
+                                            pipeline=self.pipeline)
+        return sim.run(self.scenario, self.controller, seed=0)
 
     def _settings(self) -> str:
-        s = {k: w.value for k, w in self.sliders.items()}
-        if s["controller"] == "ibvs":
-            return f"λ = ({s['lambda_theta']:.2f}, {s['lambda_r']:.2f}) 1/s"
-        return f"φ = ({s['phi_theta']:.2f}, {s['phi_r']:.2f}), ψ(ω_x, ω_y) = {s['psi_omega_xy']:.2f}"
+        c = self.config
+        if c.controller == "ibvs":
+            return f"λ = ({c.ibvs.gain[0]:.2f}, {c.ibvs.gain[1]:.2f}) 1/s"
+        return f"φ = ({c.ibvs_mpc.phi[0]:.2f}, {c.ibvs_mpc.phi[1]:.2f}), ψ(ω_x, ω_y) = {c.ibvs_mpc.psi_nu[3]:.2f}"
 
-    def _draw(self, sc, res) -> None:
+    def redraw(self) -> None:
+        """The features and the commands, the metrics table and the RMSEs in the status line."""
+        sc, res = self.scenario, self.result
         log, m = res.log, res.metrics
         fig = Figure(figsize=(13.0, 6.5), layout="constrained")
         gs = fig.add_gridspec(6, 2)     # features left (2 x 3 rows), commands right (3 x 2 rows)
@@ -217,10 +189,12 @@ class BaselinePanel(PanelDisplay):
                                            f"p95 {m['mpc_solve_ms_p95']:.2f} ms"))
             rows.append(("solver failures", f"{m.get('ctrl_solver_failures', 0)} of {m.get('ctrl_solves', 0)}"))
         rows.append(("simulated / wall time", f"{m['sim_time_s']:.1f} s / {m['wall_time_s']:.2f} s"))
-        self.output.outputs = (_png_output(fig, f"{res.controller}: {rows[2][1]}, RMSE theta {m['rmse_theta']:.4f} rad, "
-                                                f"r {m['rmse_r']:.4f}"), _html_table(rows))
+        self.output.outputs = (png_output(fig, f"{res.controller}: {rows[2][1]}, RMSE theta {m['rmse_theta']:.4f} rad, "
+                                               f"r {m['rmse_r']:.4f}"), table_output(rows, key_width=28))
+        self.message.value = (f"{html.escape(res.controller)}: RMSE theta {m['rmse_theta']:.4f} rad, "
+                              f"r {m['rmse_r']:.4f} ({m['sim_time_s']:.1f} s simulated in "
+                              f"{m['wall_time_s']:.2f} s)")
 
-    # --------------------------------------------------------------- display
 
 def baseline_panel(t_max: float = 20.0, pipeline=None) -> BaselinePanel:
     """Panel for the two baselines: IBVS gains or IBVS-MPC weights, and the wind.

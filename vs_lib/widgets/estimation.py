@@ -1,19 +1,17 @@
 """The ESKF tuning panel for the notebooks (ipywidgets 8; nothing in the core imports this module).
 
-Like the panels of :mod:`vs_lib.widgets.camera` it renders a matplotlib figure to
-PNG and puts it into a ``widgets.Output`` by setting its ``outputs``
-directly, so it works the same in a Jupyter kernel and headless (tests), and
-leaves no pyplot figures open; a setting that cannot run shows its message in
-the panel instead of raising.
+Like every panel (:class:`vs_lib.widgets.panel.Panel`) it renders a matplotlib
+figure to PNG into a ``widgets.Output``, so it works the same in a Jupyter
+kernel and headless (tests), and leaves no pyplot figures open; a setting
+that cannot run shows its message in the panel instead of raising.
 """
 
 from __future__ import annotations
 
-import functools
+import dataclasses
 import html
 import math
 
-import ipywidgets as ipw
 from matplotlib.figure import Figure
 
 from vs_lib import sim
@@ -24,11 +22,70 @@ from vs_lib.estimation.feature_estimator import MODES
 from vs_lib.plots.estimation import plot_disturbance, plot_estimate
 from vs_lib.sensing.sensors import NOISE_ON_STATE, NOISE_PLACEMENTS
 from vs_lib.sim import scenarios
-from vs_lib.widgets.base import PanelDisplay, float_slider, show_error
-from vs_lib.widgets.base import png_output as _png_output
+from vs_lib.widgets.base import png_output
+from vs_lib.widgets.panel import Control, Panel
 
 
-class EskfPanel(PanelDisplay):
+@dataclasses.dataclass(frozen=True)
+class EskfSettings:
+    """What the ESKF panel's controls set.
+
+    Attributes
+    ----------
+    eskf : ESKFParams
+        The filter's tuning.
+    mode : str
+        The estimator, one of :data:`vs_lib.estimation.feature_estimator.MODES`.
+    camera_rate_hz : float
+        Frame rate, Hz.
+    sigma2 : float
+        The paper's added measurement noise ``sigma^2`` (0: exact measurements).
+    noise_placement : str
+        Where it is added (:data:`vs_lib.sensing.sensors.NOISE_PLACEMENTS`).
+    t_max : float
+        Simulated time of a run, s.
+    """
+
+    eskf: ESKFParams = ESKFParams()
+    mode: str = "eskf-pre"
+    camera_rate_hz: float = 15.0
+    sigma2: float = 0.01
+    noise_placement: str = NOISE_ON_STATE
+    t_max: float = 15.0
+
+    def scenario(self):
+        """``scenarios.paper_sim`` with this noise, frame rate and ``t_max`` (raises ValueError if invalid)."""
+        return scenarios.paper_sim(sigma2=self.sigma2 if self.sigma2 > 0 else None,
+                                   noise_placement=self.noise_placement, camera_rate_hz=self.camera_rate_hz,
+                                   t_max=self.t_max)
+
+
+def _times_default(field: str, exponent: bool = False):
+    """``factor -> factor * ESKFParams().<field>`` entry by entry (``10**factor`` if ``exponent``)."""
+    default = getattr(ESKFParams(), field)
+
+    def scaled(value):
+        factor = 10.0 ** value if exponent else value
+        return tuple(float(factor) * float(x) for x in default)
+    return scaled
+
+
+#: The ESKF panel's table (see :class:`EskfPanel`).
+ESKF_CONTROLS = (
+    Control("log10_q", "log10 q scale", "float", "eskf.q", (-3.0, 3.0, 0.25), initial=0.0,
+            to_config=_times_default("q", exponent=True)),
+    Control("R0_scale", "R0 scale", "log", "eskf.R0", (-2, 2, 0.125), initial=1.0, to_config=_times_default("R0")),
+    Control("R1_scale", "R1 scale", "log", "eskf.R1", (-2, 2, 0.125), initial=1.0, to_config=_times_default("R1")),
+    Control("S_k_scale", "S_k scale", "log", "eskf.S_k", (-2, 2, 0.125), initial=1.0,
+            to_config=_times_default("S_k")),
+    Control("camera_rate", "camera rate", "float", "camera_rate_hz", (1.0, 100.0, 1.0), unit="Hz", readout=".0f"),
+    Control("sigma2", "noise variance σ²", "float", "sigma2", (0.0, 0.02, 0.0005), readout=".4f"),
+    Control("noise_on", "noise on", "choice", "noise_placement", NOISE_PLACEMENTS),
+    Control("mode", "estimator", "choice", "mode", MODES),
+)
+
+
+class EskfPanel(Panel):
     """Sliders for the ESKF's tuning and the sensing; each change flies a mission and redraws the estimate.
 
     A run is ``sim.run(scenarios.paper_sim(sigma2=..., camera_rate_hz=...,
@@ -39,7 +96,8 @@ class EskfPanel(PanelDisplay):
     estimate with its ``±2σ`` band from the filter's ``P``) and ``d_hat``;
     the status line gives the RMSE of ``chi_hat`` against the true ``chi``.
 
-    Slider keys and what they set (scales multiply the defaults of
+    Slider keys and what they set (:data:`ESKF_CONTROLS`, fields of an
+    :class:`EskfSettings`; scales multiply the defaults of
     :class:`vs_lib.estimation.eskf.ESKFParams`, Table II (a)):
 
     * ``"log10_q"``: ``log10`` of the factor on all five ``q_i``, the bounds
@@ -62,14 +120,19 @@ class EskfPanel(PanelDisplay):
     ----------
     t_max : float
         Simulated time of a run, s.
-    sliders : dict of str -> ipywidgets widget
-        The keys above; ``continuous_update=False``, so a drag runs once on release.
+    controls : dict of str -> ipywidgets widget
+        The keys above (also reachable as ``sliders``); ``continuous_update=False``,
+        so a drag runs once on release.
     output : ipywidgets.Output
         Holds the figure (PNG) or the error message.
     message : ipywidgets.HTML
         Status line: the RMSEs of the last run, or the error.
+    config : EskfSettings or None
+        The settings of the last run (None if they were invalid).
     params : ESKFParams or None
         The tuning of the last run (None if it could not be built).
+    scenario : Scenario or None
+        The scenario of the last run.
     result : vs_lib.sim.log.Result or None
         The last successful run; None after a failed one.
     rmse : vs_lib.analysis.EstimateRMSE or None
@@ -80,98 +143,40 @@ class EskfPanel(PanelDisplay):
         The panel to display (displaying the panel object shows it too).
     """
 
+    control_width = "18em"
+
     def __init__(self, t_max: float = 15.0, run: bool = True):
         if not (isinstance(t_max, (int, float)) and math.isfinite(t_max) and t_max > 0):
             raise ValueError(f"t_max must be a simulated time > 0 s, got {t_max!r}")
         self.t_max = float(t_max)
-        self.params = None
-        self.result = None
+        self.scenario = None
         self.rmse = None
-        self.error: str | None = None
-        style = {"description_width": "12em"}
-        layout = ipw.Layout(width="30em")
+        super().__init__(EskfSettings(t_max=self.t_max), ESKF_CONTROLS, run=run)
 
-        fslider = functools.partial(float_slider, label_em=12, width_em=30)
-
-        def logslider(description):
-            return ipw.FloatLogSlider(value=1.0, base=10, min=-2, max=2, step=0.125, description=description,
-                                      continuous_update=False, readout_format=".3g", style=style, layout=layout)
-
-        self.sliders = {
-            "log10_q": fslider(0.0, -3.0, 3.0, 0.25, "log10 q scale"),
-            "R0_scale": logslider("R0 scale"),
-            "R1_scale": logslider("R1 scale"),
-            "S_k_scale": logslider("S_k scale"),
-            "camera_rate": fslider(15.0, 1.0, 100.0, 1.0, "camera rate (Hz)", ".0f"),
-            "sigma2": fslider(0.01, 0.0, 0.02, 0.0005, "noise variance σ²", ".4f"),
-            "noise_on": ipw.Dropdown(options=list(NOISE_PLACEMENTS), value=NOISE_ON_STATE, description="noise on",
-                                     style=style, layout=layout),
-            "mode": ipw.Dropdown(options=list(MODES), value="eskf-pre", description="estimator",
-                                 style=style, layout=layout),
-        }
-        self.output = ipw.Output()
-        self.message = ipw.HTML(value="")
-        for s in self.sliders.values():
-            s.observe(self._on_change, names="value")
-        self.widget = ipw.VBox([ipw.VBox(list(self.sliders.values())), self.message, self.output])
-        if run:
-            self.update()
-
-    # ---------------------------------------------------------------- inputs
-    def build_params(self) -> ESKFParams:
-        """The ESKF tuning of the slider values (raises ValueError if invalid, e.g. ``R1 < R0``)."""
-        s = {k: w.value for k, w in self.sliders.items()}
-        d = ESKFParams()
-        scale = lambda v, f: tuple(float(f) * float(x) for x in v)  # noqa: E731
-        return ESKFParams(R0=scale(d.R0, s["R0_scale"]), R1=scale(d.R1, s["R1_scale"]),
-                          S_k=scale(d.S_k, s["S_k_scale"]), q=scale(d.q, 10.0 ** s["log10_q"]),
-                          P0=d.P0, variant=d.variant)
+    @property
+    def params(self) -> ESKFParams | None:
+        """The tuning of the last run (None if it could not be built)."""
+        return None if self.config is None else self.config.eskf
 
     def build_scenario(self):
-        """``scenarios.paper_sim`` with the slider's noise and frame rate and ``t_max`` (raises ValueError)."""
-        s2 = float(self.sliders["sigma2"].value)
-        return scenarios.paper_sim(sigma2=s2 if s2 > 0 else None, noise_placement=self.sliders["noise_on"].value,
-                                   camera_rate_hz=float(self.sliders["camera_rate"].value), t_max=self.t_max)
+        """The scenario of the current control values (raises ValueError if invalid)."""
+        return self.configuration().scenario()
 
-    def _on_change(self, _change):
-        self.update()
-
-    def _fail(self, message: str) -> None:
-        self.result = None
+    def starting(self) -> None:
+        """Forget the scenario and the RMSE of the previous run."""
+        self.scenario = None
         self.rmse = None
-        self.error = message
-        show_error(self.message, self.output, "Cannot run", message)
 
-    def update(self):
-        """Fly one mission with the slider values and redraw :attr:`output`.
-
-        An invalid setting (``ESKFParams`` or the scenario raises ValueError)
-        shows its message in the panel instead of raising.
-
-        Returns
-        -------
-        vs_lib.sim.log.Result or None
-            The new :attr:`result` (None if the setting is invalid).
-        """
-        mode = self.sliders["mode"].value
-        try:
-            self.params = None
-            self.params = self.build_params()
-            sc = self.build_scenario()
-            res = sim.run(sc, EstimatingTruthController(mode, self.params), seed=0)
-            rmse = estimate_rmse(res.log)
-        except ValueError as exc:
-            self._fail(str(exc))
-            return None
-        self.result, self.rmse, self.error = res, rmse, None
-        self._draw(sc, res, mode)
-        m = res.metrics
-        self.message.value = (f"{html.escape(mode)}: RMSE of chi_hat against the true chi: "
-                              f"theta {rmse.theta:.4f} rad, r {rmse.r:.4f} over {rmse.n} ticks "
-                              f"({m['sim_time_s']:.1f} s simulated in {m['wall_time_s']:.2f} s)")
+    def run(self, config: EskfSettings):
+        """Fly the ground-truth controller with ``config``'s estimator riding along, seed 0."""
+        self.scenario = config.scenario()
+        res = sim.run(self.scenario, EstimatingTruthController(config.mode, config.eskf), seed=0)
+        self.rmse = estimate_rmse(res.log)
         return res
 
-    def _draw(self, sc, res, mode) -> None:
+    def redraw(self) -> None:
+        """``theta``, ``r`` and ``d_hat`` against the truth; the RMSEs in the status line."""
+        sc, res, mode, rmse = self.scenario, self.result, self.config.mode, self.rmse
         log = res.log
         fig = Figure(figsize=(10.0, 7.0), layout="constrained")
         a_th, a_r, a_d = fig.subplots(3, 1, sharex=True)
@@ -182,10 +187,12 @@ class EskfPanel(PanelDisplay):
         a_r.set_xlabel("")
         band = "no filter, no band" if mode == "hold" else "estimate ±2σ from P"
         a_th.set_title(f"{mode} on {sc.name}, camera {sc.camera_sensor.rate_hz:g} Hz: {band}", fontsize=10)
-        self.output.outputs = (_png_output(fig, f"{mode}: RMSE theta {self.rmse.theta:.4f} rad, "
-                                                f"r {self.rmse.r:.4f}"),)
+        self.output.outputs = (png_output(fig, f"{mode}: RMSE theta {rmse.theta:.4f} rad, r {rmse.r:.4f}"),)
+        m = res.metrics
+        self.message.value = (f"{html.escape(mode)}: RMSE of chi_hat against the true chi: "
+                              f"theta {rmse.theta:.4f} rad, r {rmse.r:.4f} over {rmse.n} ticks "
+                              f"({m['sim_time_s']:.1f} s simulated in {m['wall_time_s']:.2f} s)")
 
-    # --------------------------------------------------------------- display
 
 def eskf_panel(t_max: float = 15.0) -> EskfPanel:
     """Slider panel for the ESKF's tuning (q, R0, R1, S_k), the frame rate, the noise and the estimator.

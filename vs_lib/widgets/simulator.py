@@ -10,15 +10,13 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from vs_lib import sim, world
+from vs_lib.controllers.registry import ControllerSpec, make_controller
 from vs_lib.plots.mission import plot_features
 from vs_lib.plots.world import plot_track_top
 from vs_lib.sim import scenarios
-from vs_lib.widgets.base import PanelDisplay, float_slider, show_error, table_output
-from vs_lib.widgets.base import png_output as _png_output
+from vs_lib.widgets.base import mission_rows, png_output, table_output
+from vs_lib.widgets.panel import Control, Panel
 
-# ---------------------------------------------------------------------------
-# Simulator panel: fly the ground-truth controller under wind and imperfect sensing
-# ---------------------------------------------------------------------------
 #: Variance of the wind's fluctuation along y_W, (m/s)^2: the paper's wind case (Sec. V-B).
 PANEL_WIND_VARIANCE = 0.04
 
@@ -27,11 +25,51 @@ PANEL_WIND_VARIANCE = 0.04
 PANEL_WIND_CORRELATION_S = 2.0
 
 
-def _html_table(rows) -> dict:
-    return table_output(rows, key_width=34)
+@dataclasses.dataclass(frozen=True)
+class SimulatorRun:
+    """What one run of the simulator panel flies.
+
+    Attributes
+    ----------
+    scenario : vs_lib.sim.scenarios.Scenario
+    seed : int
+        Seed of the run's random draws.
+    """
+
+    scenario: scenarios.Scenario
+    seed: int = 0
 
 
-class SimulatorPanel(PanelDisplay):
+def _wind_speed(run: SimulatorRun) -> float:
+    """The mean wind along +y_W of the run's scenario, clipped to the slider's range."""
+    wind = run.scenario.wind
+    mean = getattr(wind, "mean", getattr(wind, "velocity", (0.0, 0.0, 0.0)))
+    return float(np.clip(mean[1], 0.0, 8.0))
+
+
+def _wind(speed: float):
+    """The panel's wind of mean ``speed`` m/s along +y_W with the paper's fluctuation; still air at 0."""
+    if speed > 0:
+        return world.GaussianGustParams(mean=(0.0, float(speed), 0.0), variance=(0.0, PANEL_WIND_VARIANCE, 0.0),
+                                        correlation_time=PANEL_WIND_CORRELATION_S)
+    return world.NoWindParams()
+
+
+#: The simulator panel's table (see :class:`SimulatorPanel`).
+SIMULATOR_CONTROLS = (
+    Control("wind", "wind along +y_W", "float", "scenario.wind", (0.0, 8.0, 0.25), unit="m/s",
+            initial=_wind_speed, to_config=_wind),
+    Control("camera_rate", "camera rate", "float", "scenario.camera_sensor.rate_hz", (1.0, 150.0, 1.0),
+            unit="Hz", readout=".0f"),
+    Control("sigma2", "chi noise variance σ²", "float", "scenario.camera_sensor.sigma2_chi", (0.0, 0.02, 0.0005),
+            readout=".4f"),
+    Control("dropout", "dropout probability", "float", "scenario.camera_sensor.p_dropout", (0.0, 0.9, 0.05)),
+    Control("outlier", "outlier probability", "float", "scenario.camera_sensor.p_outlier", (0.0, 0.5, 0.05)),
+    Control("seed", "seed", "int", "seed", (0, 99, 1)),
+)
+
+
+class SimulatorPanel(Panel):
     """Sliders for the wind and the camera's imperfections, a Run button, and what the mission did.
 
     Each run flies the ground-truth controller (``"truth"``, which steers on
@@ -43,7 +81,7 @@ class SimulatorPanel(PanelDisplay):
     camera change only what is *measured*, not the flight: it shows what a
     vision-based controller would have to work with.
 
-    Slider keys and what they set:
+    Slider keys and what they set (:data:`SIMULATOR_CONTROLS`, fields of a :class:`SimulatorRun`):
 
     * ``"wind"``: mean wind speed along +y_W, m/s; a
       :class:`vs_lib.world.wind.GaussianGustParams` with the paper's fluctuation
@@ -64,17 +102,17 @@ class SimulatorPanel(PanelDisplay):
         The scenario the sliders modify (its ``t_max`` is replaced).
     t_max : float
         Simulated time of a run, s.
-    sliders : dict of str -> ipywidgets widget
-        The keys above; ``continuous_update=False``. Moving a slider does not
-        run: press :attr:`button` (or call :meth:`update`).
+    controls : dict of str -> ipywidgets widget
+        The keys above (also reachable as ``sliders``); ``continuous_update=False``.
+        Moving a slider does not run: press :attr:`button` (or call :meth:`update`).
     button : ipywidgets.Button
         Runs the simulation; shows "running..." while it runs.
     output : ipywidgets.Output
         Holds the figure (PNG) and the metrics table, or the error message.
     message : ipywidgets.HTML
         Status line: running, done (with the wall time) or the error.
-    scenario : Scenario or None
-        The scenario of the last run (None if it could not be built).
+    config : SimulatorRun or None
+        The scenario and seed of the last run (None if they could not be built).
     result : vs_lib.sim.log.Result or None
         The last successful run; None after a failed one.
     error : str or None
@@ -82,6 +120,9 @@ class SimulatorPanel(PanelDisplay):
     widget : ipywidgets.VBox
         The panel to display (displaying the panel object shows it too).
     """
+
+    control_width = "18em"
+    runs_on_change = False
 
     def __init__(self, base=None, t_max: float = 20.0, run: bool = True):
         if base is None:
@@ -92,89 +133,39 @@ class SimulatorPanel(PanelDisplay):
             raise ValueError(f"t_max must be a simulated time > 0 s, got {t_max!r}")
         self.base = base
         self.t_max = float(t_max)
-        self.scenario = None
-        self.result = None
-        self.error: str | None = None
-        cs = base.camera_sensor
-        mean = getattr(base.wind, "mean", getattr(base.wind, "velocity", (0.0, 0.0, 0.0)))
-        wind0 = float(np.clip(mean[1], 0.0, 8.0))
-
-        fslider = float_slider
-
-        self.sliders = {
-            "wind": fslider(wind0, 0.0, 8.0, 0.25, "wind along +y_W (m/s)"),
-            "camera_rate": fslider(float(cs.rate_hz), 1.0, 150.0, 1.0, "camera rate (Hz)", ".0f"),
-            "sigma2": fslider(float(cs.sigma2_chi), 0.0, 0.02, 0.0005, "chi noise variance σ²", ".4f"),
-            "dropout": fslider(float(cs.p_dropout), 0.0, 0.9, 0.05, "dropout probability"),
-            "outlier": fslider(float(cs.p_outlier), 0.0, 0.5, 0.05, "outlier probability"),
-            "seed": ipw.IntSlider(value=0, min=0, max=99, description="seed", continuous_update=False,
-                                  style={"description_width": "12em"}, layout=ipw.Layout(width="30em")),
-        }
         self.button = ipw.Button(description="Run", button_style="primary", icon="play",
                                  tooltip=f"simulate {self.t_max:g} s with these settings")
         self.button.on_click(lambda _b: self.update())
-        self.message = ipw.HTML(value="")
-        self.output = ipw.Output()
-        self.widget = ipw.VBox([ipw.VBox(list(self.sliders.values())),
-                                ipw.HBox([self.button, self.message]), self.output])
-        if run:
-            self.update()
+        super().__init__(SimulatorRun(base.replace(t_max=self.t_max)), SIMULATOR_CONTROLS, run=run)
 
-    # -------------------------------------------------------------- scenario
-    def build_scenario(self):
-        """The base scenario with the slider values and ``t_max`` (raises ValueError if invalid)."""
-        s = {k: w.value for k, w in self.sliders.items()}
-        if s["wind"] > 0:
-            wind = world.GaussianGustParams(mean=(0.0, float(s["wind"]), 0.0),
-                                                  variance=(0.0, PANEL_WIND_VARIANCE, 0.0),
-                                                  correlation_time=PANEL_WIND_CORRELATION_S)
-        else:
-            wind = world.NoWindParams()
-        camera_sensor = dataclasses.replace(self.base.camera_sensor, rate_hz=float(s["camera_rate"]),
-                                            sigma2_chi=float(s["sigma2"]), p_dropout=float(s["dropout"]),
-                                            p_outlier=float(s["outlier"]))
-        return self.base.replace(camera_sensor=camera_sensor, wind=wind, t_max=self.t_max)
+    @property
+    def scenario(self):
+        """The scenario of the last run (None if it could not be built)."""
+        return None if self.config is None else self.config.scenario
 
-    def _fail(self, message: str) -> None:
-        self.result = None
-        self.error = message
-        show_error(self.message, self.output, "Cannot run", message)
+    def layout(self) -> list:
+        """The sliders, the Run button with the status line, the output."""
+        return [self.controls_box(), ipw.HBox([self.button, self.message]), self.output]
 
-    def update(self):
-        """Run the simulation with the slider values and redraw :attr:`output`.
-
-        An invalid setting (e.g. a camera rate above the 100 Hz state rate)
-        shows its ``ValueError`` message in the panel instead of raising.
-
-        Returns
-        -------
-        vs_lib.sim.log.Result or None
-            The new :attr:`result` (None if the setting is invalid).
-        """
+    def starting(self) -> None:
+        """Disable the button while the simulation runs."""
         self.button.disabled = True
         self.button.description = "running..."
         self.message.value = f"<i>running {self.t_max:g} s of simulated flight...</i>"
-        try:
-            try:
-                self.scenario = None
-                sc = self.build_scenario()
-                self.scenario = sc
-                res = sim.run(sc, "truth", seed=int(self.sliders["seed"].value))
-            except ValueError as exc:
-                self._fail(str(exc))
-                return None
-            self.result = res
-            self.error = None
-            self._draw(sc, res)
-            m = res.metrics
-            self.message.value = (f"done: {m['sim_time_s']:.1f} s simulated in {m['wall_time_s']:.2f} s "
-                                  f"({m['realtime_factor']:.0f}x real time)")
-            return res
-        finally:
-            self.button.disabled = False
-            self.button.description = "Run"
 
-    def _draw(self, sc, res) -> None:
+    def finished(self) -> None:
+        """Enable the button again."""
+        self.button.disabled = False
+        self.button.description = "Run"
+
+    def run(self, config: SimulatorRun):
+        """Fly the ground-truth controller on ``config`` (an invalid setting, e.g. a camera rate above
+        the 100 Hz state rate, raised ValueError already when the configuration was built)."""
+        return sim.run(config.scenario, make_controller(ControllerSpec("truth")), seed=int(config.seed))
+
+    def redraw(self) -> None:
+        """The features, the top view near the flown path and the metrics table."""
+        sc, res = self.config.scenario, self.result
         log, m = res.log, res.metrics
         fig = Figure(figsize=(12.0, 5.0), layout="constrained")
         gs = fig.add_gridspec(2, 2, width_ratios=(1.35, 1.0))
@@ -193,12 +184,7 @@ class SimulatorPanel(PanelDisplay):
         err = log.img_chi[arrived] - log.chi_true[arrived]
         err = err[np.isfinite(err).all(axis=1)]
         rms = np.sqrt(np.mean(err**2, axis=0)) if err.size else np.full(2, math.nan)
-        if m["success"]:
-            ended = "inspection complete"
-        elif m["failure_reason"] == sim.TIMEOUT:
-            ended = f"time limit (a short run of {self.t_max:g} s)"
-        else:
-            ended = f"FAILED: {m['failure_reason']}"
+        ended = mission_rows(m, self.t_max)[0][1]
         rows = [
             ("scenario", f"{sc.name}, seed {res.seed}"),
             ("ended", ended),
@@ -213,7 +199,9 @@ class SimulatorPanel(PanelDisplay):
             ("max |r| (flight)", f"{m['max_abs_r']:.4f}"),
             ("simulated / wall time", f"{m['sim_time_s']:.1f} s / {m['wall_time_s']:.2f} s"),
         ]
-        self.output.outputs = (_png_output(fig, f"simulator run: {ended}"), _html_table(rows))
+        self.output.outputs = (png_output(fig, f"simulator run: {ended}"), table_output(rows, key_width=34))
+        self.message.value = (f"done: {m['sim_time_s']:.1f} s simulated in {m['wall_time_s']:.2f} s "
+                              f"({m['realtime_factor']:.0f}x real time)")
 
 
 def simulator_panel(base=None, t_max: float = 20.0) -> SimulatorPanel:

@@ -4,10 +4,10 @@ A :class:`StudioConfig` is one frozen configuration of a mission: the method,
 the scenario, the VMPC's and the ESKF's parameters, the seed. Every control of
 the panels is bound to one field path of it (:data:`CONTROLS`, e.g.
 ``"vmpc.phi[1]"`` or ``"scenario.camera_sensor.rate_hz"``) and a change is
-applied with :func:`replace_path`, i.e. ``dataclasses.replace`` down the path,
-so the parameter classes validate every value where it enters. A setting they
-refuse (a camera faster than the state rate, a negative weight, ``N = 0``)
-shows its message inside the panel.
+applied with :func:`vs_lib.widgets.panel.replace_paths`, i.e.
+``dataclasses.replace`` down the path, so the parameter classes validate every
+value where it enters. A setting they refuse (a camera faster than the state
+rate, a negative weight, ``N = 0``) shows its message inside the panel.
 
 * :class:`MissionPanel`: controls, a progress bar while the short closed loop
   runs, and a figure with the 3D path over the pipe, ``chi(t)`` against its
@@ -28,7 +28,6 @@ from __future__ import annotations
 import dataclasses
 import html
 import math
-import re
 
 import ipywidgets as ipw
 import numpy as np
@@ -45,15 +44,15 @@ from vs_lib.plots.vmpc import plot_inputs, plot_solve_times_over_t
 from vs_lib.plots.world import plot_track_top
 from vs_lib.sensing.sensors import NOISE_PLACEMENTS
 from vs_lib.sim import scenarios
-from vs_lib.widgets.base import (
-    PanelDisplay,
-    mission_rows,
-    png_output,
-    show_error,
-    table_output,
-)
+from vs_lib.widgets.base import mission_rows, png_output, table_output
+from vs_lib.widgets.panel import Control, Panel, get_path, replace_path
 from vs_lib.world.pipeline import Pipeline
 from vs_lib.world.wind import GaussianGust, NoWindParams
+
+# get_path and replace_path live in vs_lib.widgets.panel; they are named here too, where notebook 12 finds them.
+__all__ = ["COMPARE_KEYS", "CONTROLS", "METHODS", "T_VIEW", "ComparePanel", "MissionPanel", "StudioConfig",
+           "StudioFlight", "apply_control", "compare_figure", "compare_panel", "default_scenario", "get_path",
+           "mission_figure", "mission_panel", "replace_path"]
 
 #: Methods the studio can fly (names of vs_lib.controllers).
 METHODS = ("eskf-pre-vmpc", "eskf-vmpc", "ibvs-mpc", "ibvs")
@@ -106,163 +105,92 @@ class StudioConfig:
         return sim.run(self.scenario, make_controller(self.controller_spec()), seed=int(self.seed), progress=progress)
 
 
-_PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$")
-
-
-def get_path(obj, path: str):
-    """The value at a field path like ``"vmpc.ocp.N"`` or ``"vmpc.phi[1]"``."""
-    for part in path.split("."):
-        m = _PART.match(part)
-        if m is None:
-            raise ValueError(f"bad field path {path!r} at {part!r}")
-        obj = getattr(obj, m.group(1))
-        if m.group(2) is not None:
-            obj = obj[int(m.group(2))]
-    return obj
-
-
-def replace_path(obj, path: str, value):
-    """A copy of the frozen dataclass ``obj`` with the field at ``path`` set, via ``dataclasses.replace``.
-
-    Each level is replaced in turn, so every dataclass on the way validates
-    again; ``name[i]`` sets one element of a tuple field.
-
-    Examples
-    --------
-    ``replace_path(cfg, "scenario.camera_sensor.rate_hz", 10.0)``,
-    ``replace_path(cfg, "vmpc.phi[1]", 0.3)``.
-    """
-    head, _, rest = path.partition(".")
-    m = _PART.match(head)
-    if m is None or not dataclasses.is_dataclass(obj):
-        raise ValueError(f"bad field path {path!r}: {head!r} of a {type(obj).__name__}")
-    name, index = m.group(1), m.group(2)
-    if name not in {f.name for f in dataclasses.fields(obj)}:
-        raise ValueError(f"{type(obj).__name__} has no field {name!r} (path {path!r})")
-    current = getattr(obj, name)
-    if rest:
-        if index is not None:
-            raise ValueError(f"an element of {name!r} cannot have fields (path {path!r})")
-        new = replace_path(current, rest, value)
-    elif index is not None:
-        items = list(current)
-        items[int(index)] = value
-        new = tuple(items)
-    else:
-        new = value
-    return dataclasses.replace(obj, **{name: new})
-
-
-def _wind(on: bool):
+def _wind(on) -> object:
+    """The paper's wind (3 m/s along +y_W) if ``on``, else still air."""
     return GaussianGust.paper().params if on else NoWindParams()
 
 
-#: The controls: key -> (label, kind, options, field path or setter). ``kind`` is "float" (min, max, step),
-#: "int" (min, max), "choice" (values) or "toggle". Ranges reach past the valid values on purpose:
-#: an invalid one shows the parameter class's message in the panel.
-CONTROLS = {
-    "method": ("method", "choice", METHODS, "method"),
-    "wind": ("paper's wind (3 m/s, +y_W)", "toggle", None,
-             lambda cfg, v: replace_path(cfg, "scenario.wind", _wind(bool(v)))),
-    "sigma2": ("added noise σ²", "choice", (0.0, 0.001, 0.01), "scenario.added_noise.sigma2"),
-    "noise_on": ("noise added to", "choice", NOISE_PLACEMENTS, "scenario.added_noise.placement"),
-    "camera_hz": ("camera rate (Hz)", "float", (1.0, 150.0, 1.0), "scenario.camera_sensor.rate_hz"),
-    "p_dropout": ("frame dropout", "float", (0.0, 0.9, 0.05), "scenario.camera_sensor.p_dropout"),
-    "phi_theta": ("φ_θ (VMPC)", "float", (-0.5, 3.0, 0.05), "vmpc.phi[0]"),
-    "phi_r": ("φ_r (VMPC)", "float", (-0.5, 3.0, 0.05), "vmpc.phi[1]"),
-    "N": ("N (VMPC steps)", "int", (0, 40), "vmpc.ocp.N"),
-    "tp": ("t_p (VMPC, s)", "float", (0.0, 0.3, 0.01), "vmpc.ocp.tp"),
-    "R1_chi": ("ESKF R1 on χ", "float", (0.0, 1.0, 0.01),
-               lambda cfg, v: replace_path(replace_path(cfg, "eskf.R1[0]", float(v)), "eskf.R1[1]", float(v))),
-    "t_max": ("simulated time (s)", "float", (1.0, 60.0, 1.0), "scenario.t_max"),
-    "seed": ("seed", "int", (0, 99), "seed"),
-}
+def _has_wind(cfg: StudioConfig) -> bool:
+    return type(cfg.scenario.wind).__name__ != "NoWindParams"
+
+
+#: The controls, by key. Ranges reach past the valid values on purpose: an invalid one shows the
+#: parameter class's message in the panel.
+CONTROLS = {c.key: c for c in (
+    Control("method", "method", "choice", "method", METHODS),
+    Control("wind", "paper's wind (3 m/s, +y_W)", "toggle", "scenario.wind", initial=_has_wind, to_config=_wind),
+    Control("sigma2", "added noise σ²", "choice", "scenario.added_noise.sigma2", (0.0, 0.001, 0.01)),
+    Control("noise_on", "noise added to", "choice", "scenario.added_noise.placement", NOISE_PLACEMENTS),
+    Control("camera_hz", "camera rate", "float", "scenario.camera_sensor.rate_hz", (1.0, 150.0, 1.0), unit="Hz"),
+    Control("p_dropout", "frame dropout", "float", "scenario.camera_sensor.p_dropout", (0.0, 0.9, 0.05)),
+    Control("phi_theta", "φ_θ (VMPC)", "float", "vmpc.phi[0]", (-0.5, 3.0, 0.05)),
+    Control("phi_r", "φ_r (VMPC)", "float", "vmpc.phi[1]", (-0.5, 3.0, 0.05)),
+    Control("N", "N (VMPC steps)", "int", "vmpc.ocp.N", (0, 40, 1)),
+    Control("tp", "t_p (VMPC)", "float", "vmpc.ocp.tp", (0.0, 0.3, 0.01), unit="s"),
+    Control("R1_chi", "ESKF R1 on χ", "float", ("eskf.R1[0]", "eskf.R1[1]"), (0.0, 1.0, 0.01)),
+    Control("t_max", "simulated time", "float", "scenario.t_max", (1.0, 60.0, 1.0), unit="s"),
+    Control("seed", "seed", "int", "seed", (0, 99, 1)),
+)}
 
 #: The controls of each side of :class:`ComparePanel` (a compact subset).
 COMPARE_KEYS = ("method", "wind", "sigma2", "noise_on", "camera_hz", "phi_r", "R1_chi")
 
-
-def _initial(cfg: StudioConfig, key: str):
-    if key == "wind":
-        return type(cfg.scenario.wind).__name__ != "NoWindParams"
-    if key == "R1_chi":
-        return float(cfg.eskf.R1[0])
-    return get_path(cfg, CONTROLS[key][3])
+#: The view control of :class:`MissionPanel`: the time of the camera picture (moving it redraws only).
+T_VIEW = Control("t_view", "camera at t", "float", None, (0.0, 1.0, 0.1), unit="s", initial=0.0)
 
 
 def apply_control(cfg: StudioConfig, key: str, value) -> StudioConfig:
     """``cfg`` with control ``key`` set to ``value`` (raises ValueError with the parameter's message)."""
     if key not in CONTROLS:
         raise ValueError(f"unknown control {key!r}; known: {', '.join(CONTROLS)}")
-    target = CONTROLS[key][3]
-    if key in ("N", "seed"):
-        value = int(value)
-    elif CONTROLS[key][1] == "float":
-        value = float(value)
-    return target(cfg, value) if callable(target) else replace_path(cfg, target, value)
+    return CONTROLS[key].apply(cfg, value)
 
 
-def _make_widget(key: str, value, width: str = "28em"):
-    label, kind, opts, _ = CONTROLS[key]
-    style = {"description_width": "12em"}
-    layout = ipw.Layout(width=width)
-    if kind == "float":
-        lo, hi, step = opts
-        return ipw.FloatSlider(value=value, min=lo, max=hi, step=step, description=label, continuous_update=False,
-                               style=style, layout=layout)
-    if kind == "int":
-        lo, hi = opts
-        return ipw.IntSlider(value=value, min=lo, max=hi, description=label, continuous_update=False,
-                             style=style, layout=layout)
-    if kind == "choice":
-        return ipw.Dropdown(options=list(opts), value=value, description=label, style=style, layout=layout)
-    return ipw.ToggleButton(value=bool(value), description=label, icon="flag")
+class StudioFlight(Panel):
+    """Controls bound to a :class:`StudioConfig` and a progress bar: each change flies the mission again.
 
+    The base of :class:`MissionPanel` and of the two sides of :class:`ComparePanel`.
 
-class _Side:
-    """Controls bound to a StudioConfig, a progress bar, and the last run of that configuration."""
+    Parameters
+    ----------
+    config : StudioConfig
+        The base configuration.
+    controls : sequence of vs_lib.widgets.panel.Control
+        Rows of :data:`CONTROLS` (and view controls).
+    run, output, message
+        As for :class:`vs_lib.widgets.panel.Panel`.
 
-    def __init__(self, config: StudioConfig, keys, on_result, width="28em"):
-        self.base = config
-        self.keys = tuple(keys)
-        self.controls = {k: _make_widget(k, _initial(config, k), width) for k in self.keys}
+    Attributes
+    ----------
+    progress : ipywidgets.FloatProgress
+        Moves while a mission flies (about once per simulated second).
+    config : StudioConfig or None
+        The configuration of the last run (None if the controls were invalid).
+    result : vs_lib.sim.log.Result or None
+    """
+
+    def __init__(self, config: StudioConfig, controls, *, run: bool = True, output=None, message=None):
         self.progress = ipw.FloatProgress(value=0.0, min=0.0, max=1.0, description="idle",
-                                          layout=ipw.Layout(width=width))
-        self.config: StudioConfig | None = None
-        self.result = None
-        self.error: str | None = None
-        self.n_runs = 0
-        self._on_result = on_result
-        for w in self.controls.values():
-            w.observe(self._changed, names="value")
-
-    def build(self) -> StudioConfig:
-        cfg = self.base
-        for k in self.keys:
-            cfg = apply_control(cfg, k, self.controls[k].value)
-        return cfg
+                                          layout=ipw.Layout(width="24em"))
+        super().__init__(config, controls, run=run, output=output, message=message)
 
     def _tick(self, t, t_max):
         self.progress.value = min(1.0, t / t_max) if t_max > 0 else 1.0
 
-    def fly(self):
+    def starting(self) -> None:
+        """Show that the mission flies."""
         self.progress.description, self.progress.bar_style, self.progress.value = "flying", "info", 0.0
-        try:
-            self.config = None
-            self.config = self.build()
-            res = self.config.run(progress=self._tick)
-        except ValueError as exc:
-            self.result, self.error = None, str(exc)
-            self.progress.description, self.progress.bar_style = "invalid", "danger"
-            return None
-        self.result, self.error = res, None
-        self.n_runs += 1
-        self.progress.description, self.progress.bar_style, self.progress.value = "done", "success", 1.0
-        return res
 
-    def _changed(self, _change):
-        self.fly()
-        self._on_result(self)
+    def finished(self) -> None:
+        """Show whether it flew or the controls were invalid."""
+        if self.error is None:
+            self.progress.description, self.progress.bar_style, self.progress.value = "done", "success", 1.0
+        else:
+            self.progress.description, self.progress.bar_style = "invalid", "danger"
+
+    def run(self, config: StudioConfig):
+        """Fly ``config`` (:meth:`StudioConfig.run`) with the progress bar moving."""
+        return config.run(progress=self._tick)
 
 
 def mission_figure(config: StudioConfig, result, t_view: float | None = None) -> Figure:
@@ -336,18 +264,20 @@ def _summary_rows(cfg: StudioConfig, res) -> list[tuple[str, str]]:
     return rows
 
 
-class MissionPanel(PanelDisplay):
+class MissionPanel(StudioFlight):
     """Every stage of the loop on one panel: each control change flies a short mission and redraws.
 
     Controls (:data:`CONTROLS`): the method, the wind, the added noise, the
     camera rate and dropout, ``phi_theta``, ``phi_r``, ``N``, ``t_p``, the
-    ESKF's ``R1`` on chi, the simulated time and the seed. The ``"t_view"``
-    slider only moves the camera picture (no new flight).
+    ESKF's ``R1`` on chi, the simulated time and the seed; and the view
+    control ``"t_view"`` (:data:`T_VIEW`), which only moves the camera
+    picture (no new flight).
 
     Attributes
     ----------
     controls : dict of str -> widget
     t_view : ipywidgets.FloatSlider
+        ``controls["t_view"]``.
     progress : ipywidgets.FloatProgress
         Moves while a mission flies (about once per simulated second).
     output : ipywidgets.Output
@@ -360,65 +290,42 @@ class MissionPanel(PanelDisplay):
     error : str or None
     n_runs : int
         Missions flown so far.
+    n_draws : int
+        Figures drawn so far.
     widget : ipywidgets.VBox
     """
 
+    columns = 2
+    control_width = "16em"
+
     def __init__(self, config: StudioConfig | None = None, run: bool = True):
-        self._side = _Side(config or StudioConfig(), tuple(CONTROLS), self._redraw)
-        self.controls = self._side.controls
-        self.progress = self._side.progress
-        self.t_view = ipw.FloatSlider(value=0.0, min=0.0, max=1.0, step=0.1, description="camera at t (s)",
-                                      continuous_update=False, style={"description_width": "12em"},
-                                      layout=ipw.Layout(width="28em"))
-        self.t_view.observe(self._view_moved, names="value")
-        self.output = ipw.Output()
-        self.message = ipw.HTML(value="")
-        boxes = list(self.controls.values())
-        half = (len(boxes) + 1) // 2
-        self.widget = ipw.VBox([ipw.HBox([ipw.VBox(boxes[:half]), ipw.VBox(boxes[half:] + [self.t_view])]),
-                                self.progress, self.message, self.output])
         self.n_draws = 0
-        if run:
-            self.update()
+        super().__init__(config or StudioConfig(), (*CONTROLS.values(), T_VIEW), run=run)
 
-    # state of the side, exposed
-    config = property(lambda self: self._side.config)
-    result = property(lambda self: self._side.result)
-    error = property(lambda self: self._side.error)
-    n_runs = property(lambda self: self._side.n_runs)
+    @property
+    def t_view(self):
+        """The slider of the camera picture's time, s."""
+        return self.controls["t_view"]
 
-    def update(self):
-        """Fly with the current control values and redraw; returns the result (None if invalid)."""
-        self._side.fly()
-        self._redraw(self._side)
-        return self.result
+    def layout(self) -> list:
+        """The controls in two columns, the progress bar, the status line, the output."""
+        return [self.controls_box(), self.progress, self.message, self.output]
 
-    def _view_moved(self, _change):
-        if self.result is not None:
-            self._draw()
-
-    def _redraw(self, side):
-        if side.error is not None:
-            show_error(self.message, self.output, "Cannot run", side.error)
-            return
-        t_end = float(side.result.log.t[-1])
-        self.t_view.unobserve(self._view_moved, names="value")
-        self.t_view.max = max(t_end, 0.1)
-        self.t_view.value = min(max(self.t_view.value, 0.0), t_end) if self.n_draws else t_end
-        self.t_view.observe(self._view_moved, names="value")
-        self._draw()
-        m = side.result.metrics
-        ended = mission_rows(m, side.config.scenario.t_max)[0][1]
-        self.message.value = (f"{html.escape(side.result.controller)}: RMSE θ {m['rmse_theta']:.4f} rad, "
+    def redraw(self) -> None:
+        """Fit the camera-time slider to the run, draw the figure and the table, sum up in the status line."""
+        t_end = float(self.result.log.t[-1])
+        with self.quietly():
+            self.t_view.max = max(t_end, 0.1)
+            self.t_view.value = min(max(self.t_view.value, 0.0), t_end) if self.n_draws else t_end
+        fig = mission_figure(self.config, self.result, self.t_view.value)
+        self.n_draws += 1
+        self.output.outputs = (png_output(fig, f"{self.result.controller}: mission figure"),
+                               table_output(_summary_rows(self.config, self.result), key_width=24))
+        m = self.result.metrics
+        ended = mission_rows(m, self.config.scenario.t_max)[0][1]
+        self.message.value = (f"{html.escape(self.result.controller)}: RMSE θ {m['rmse_theta']:.4f} rad, "
                               f"r {m['rmse_r']:.4f}; {html.escape(ended)}; "
                               f"{m['sim_time_s']:.1f} s simulated in {m['wall_time_s']:.2f} s")
-
-    def _draw(self):
-        side = self._side
-        fig = mission_figure(side.config, side.result, self.t_view.value)
-        self.n_draws += 1
-        self.output.outputs = (png_output(fig, f"{side.result.controller}: mission figure"),
-                               table_output(_summary_rows(side.config, side.result), key_width=24))
 
 
 def compare_figure(config_a, result_a, config_b, result_b) -> Figure:
@@ -449,12 +356,38 @@ def compare_figure(config_a, result_a, config_b, result_b) -> Figure:
     return fig
 
 
-class ComparePanel(PanelDisplay):
+class _CompareSide(StudioFlight):
+    """One side of a :class:`ComparePanel`: its controls and progress bar; it draws through the panel."""
+
+    control_width = "14em"
+
+    def __init__(self, panel: ComparePanel, name: str, config: StudioConfig):
+        self.panel = panel
+        self.name = name
+        self.error_prefix = f"Cannot run {name}"
+        super().__init__(config, [CONTROLS[k] for k in COMPARE_KEYS], run=False, output=panel.output,
+                         message=panel.message)
+
+    def layout(self) -> list:
+        """The side's title, its controls and its progress bar."""
+        return [ipw.HTML(f"<b>{self.name}</b>"), self.controls_box(), self.progress]
+
+    def redraw(self) -> None:
+        """The comparison of both sides."""
+        self.panel.redraw()
+
+
+class ComparePanel(Panel):
     """Two configurations side by side: change either and only that one flies again.
+
+    The panel's own table is empty: its controls, configurations and results
+    are those of the two sides, which draw into the panel's output and status
+    line (a side that cannot run shows its own named error there).
 
     Attributes
     ----------
-    a, b : the two sides, each with ``controls`` (keys :data:`COMPARE_KEYS`), ``progress``,
+    a, b : StudioFlight
+        The two sides, each with ``controls`` (keys :data:`COMPARE_KEYS`), ``progress``,
         ``config``, ``result``, ``error`` and ``n_runs``.
     output : ipywidgets.Output
         The comparison figure and table, or the error of the side that cannot run.
@@ -464,22 +397,22 @@ class ComparePanel(PanelDisplay):
 
     def __init__(self, config_a: StudioConfig | None = None, config_b: StudioConfig | None = None,
                  run: bool = True):
-        config_a = config_a or StudioConfig()
-        config_b = config_b or StudioConfig(method="eskf-vmpc")
-        self.a = _Side(config_a, COMPARE_KEYS, self._redraw, width="24em")
-        self.b = _Side(config_b, COMPARE_KEYS, self._redraw, width="24em")
         self.output = ipw.Output()
         self.message = ipw.HTML(value="")
-        col = lambda s, t: ipw.VBox([ipw.HTML(f"<b>{t}</b>"), *s.controls.values(), s.progress])  # noqa: E731
-        self.widget = ipw.VBox([ipw.HBox([col(self.a, "A"), col(self.b, "B")]), self.message, self.output])
+        self.a = _CompareSide(self, "A", config_a or StudioConfig())
+        self.b = _CompareSide(self, "B", config_b or StudioConfig(method="eskf-vmpc"))
+        super().__init__(None, (), run=False, output=self.output, message=self.message)
         if run:
             self.update()
 
+    def layout(self) -> list:
+        """The two sides next to each other, the status line, the output."""
+        return [ipw.HBox([self.a.widget, self.b.widget]), self.message, self.output]
+
     def update(self):
-        """Fly both and redraw."""
-        self.a.fly()
-        self.b.fly()
-        self._redraw(None)
+        """Fly both sides (each draws the comparison once both have flown)."""
+        self.a.update()
+        self.b.update()
 
     def rows(self) -> list[tuple[str, str]]:
         """The comparison table: one row per metric, ``A | B``."""
@@ -498,12 +431,13 @@ class ComparePanel(PanelDisplay):
                 ("MPC solve median (ms)", pair("{:.2f}", "mpc_solve_ms_median")),
                 ("wall time (s)", pair("{:.2f}", "wall_time_s"))]
 
-    def _redraw(self, _side):
-        for lab, s in (("A", self.a), ("B", self.b)):
-            if s.error is not None:
-                show_error(self.message, self.output, f"Cannot run {lab}", s.error)
+    def redraw(self) -> None:
+        """The comparison figure and table once both sides have flown; else the error of the side that cannot."""
+        for side in (self.a, self.b):
+            if side.error is not None:
+                side.show_failure()
                 return
-            if s.result is None:
+            if side.result is None:
                 return
         fig = compare_figure(self.a.config, self.a.result, self.b.config, self.b.result)
         self.output.outputs = (png_output(fig, "A/B comparison"), table_output(self.rows(), key_width=24))
