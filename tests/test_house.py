@@ -149,3 +149,21 @@ def test_the_layer_contract_catches_an_import_that_runs_back_up(tmp_path):
                          timeout=300, env={"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin"})
     assert out.returncode != 0, out.stdout[-3000:]
     assert "BROKEN" in out.stdout and "vs_lib.model.state" in out.stdout, out.stdout[-3000:]
+
+
+def test_no_module_imports_its_own_package():
+    """A module never reaches its siblings through its own package's __init__ (a circle import-linter's
+    sibling contract does not see); it imports the sibling module itself."""
+    offenders = []
+    for path in _modules():
+        rel = path.relative_to(PKG)
+        if len(rel.parts) < 2 or rel.name == "__init__.py":
+            continue
+        pkg = rel.parts[0]
+        siblings = {p.stem for p in (PKG / pkg).glob("*.py")}
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 0 and (
+                    (node.module == "vs_lib" and any(a.name == pkg for a in node.names))
+                    or (node.module == f"vs_lib.{pkg}" and any(a.name not in siblings for a in node.names))):
+                offenders.append(f"{path.relative_to(ROOT)}:{node.lineno}")
+    assert not offenders, offenders

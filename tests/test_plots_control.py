@@ -14,6 +14,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from vs_lib import sim
 from vs_lib.plots import control as pc
+from vs_lib.plots import style
 from vs_lib.sim import scenarios
 from vs_lib.widgets import control
 from vs_lib.world.pipeline import Pipeline
@@ -106,7 +107,8 @@ def test_plot_path_over_pipe_draws_the_path_in_3d(runs):
     sx, sy, sz = _line(ax, "start").get_data_3d()
     np.testing.assert_allclose([sx[0], sy[0], sz[0]], log.p[0])
     # drop lines every DROP_STEP m of flown distance, from the path down to the pipe top (axis + D/2)
-    drops = [ln for ln in ax.get_lines() if ln.get_color() == "0.45" and len(ln.get_data_3d()[0]) == 2]
+    drops = [ln for ln in ax.get_lines()
+             if ln.get_color() == style.color("drop_line") and len(ln.get_data_3d()[0]) == 2]
     flown = np.sum(np.linalg.norm(np.diff(log.p, axis=0), axis=1))
     assert len(drops) == int(flown // pc.DROP_STEP) + 1
     for ln in drops:

@@ -20,6 +20,7 @@ from vs_lib.controllers.ground_truth import EstimatingTruthController
 from vs_lib.model.camera import Camera
 from vs_lib.model.features import FeatureRows
 from vs_lib.plots import prediction as pp
+from vs_lib.plots import style
 from vs_lib.sensing.sensors import (
     EVENT_LOST,
     EVENT_OK,
@@ -53,7 +54,7 @@ def test_new_figure_without_pyplot_and_dark_image():
     assert len(plt.get_fignums()) == n_before          # no pyplot global state
     assert ax.get_title() == "t"
     background = ax.patches[0]
-    assert to_hex(background.get_facecolor()) == pp.COLORS["background"]
+    assert to_hex(background.get_facecolor()) == style.color("image_background").lower()
     assert background.get_width() == CAM.width and background.get_height() == CAM.height
     # image axes: v grows downwards
     lo, hi = ax.get_ylim()
@@ -71,7 +72,7 @@ def test_number_of_lines_with_and_without_detection():
     labels = _by_label(full)
     for key in ("centre", "true", "detected", "estimated", "rows"):
         assert pp.LABELS[key] in labels, key
-        assert _color(labels[pp.LABELS[key]]) == pp.COLORS[key]
+        assert _color(labels[pp.LABELS[key]]) == style.color(pp.PALETTE_KEYS[key]).lower()
     assert pp.LABELS["detected"] not in _by_label(base)
     assert labels[pp.LABELS["true"]].get_linestyle() == "--"
     legend = [t.get_text() for t in full.get_legend().get_texts()]
@@ -83,13 +84,13 @@ def test_edges_are_white_polylines():
     left, right = np.c_[300 + 0.05 * v, v], np.c_[600 - 0.05 * v, v]
     right[3] = np.nan                                   # a gap in the detection
     ax = pp.draw_midlines(CAM, ROWS, TRUE, edges_px=[left, right])
-    edges = [ln for ln in ax.lines if _color(ln) == pp.COLORS["edges"]]
+    edges = [ln for ln in ax.lines if _color(ln) == style.color("image_edges").lower()]
     assert len(edges) == 2
     assert np.allclose(edges[0].get_xydata(), left)
     assert [ln.get_label() for ln in edges] == [pp.LABELS["edges"], "_nolegend_"]
     # a single (N, 2) array is one polyline; the label can be changed
     ax = pp.draw_midlines(CAM, ROWS, TRUE, edges_px=left, edges_label="exact silhouette")
-    edges = [ln for ln in ax.lines if _color(ln) == pp.COLORS["edges"]]
+    edges = [ln for ln in ax.lines if _color(ln) == style.color("image_edges").lower()]
     assert len(edges) == 1 and edges[0].get_label() == "exact silhouette"
 
 

@@ -55,7 +55,7 @@ def test_pipeline_view_on_a_curve_draws_edges_midline_and_annotations():
     for want in ("pipe edges", "midline (every row)", "feature rows", r"image centre ($\chi_d$)",
                  r"$\chi$ line through $\eta_1, \eta_2$", r"measured $\chi$"):
         assert want in labels, want
-    edges = [line for line in ax.lines if line.get_color() == plots.COLORS["edge"]]
+    edges = [line for line in ax.lines if line.get_color() == plots.style.color("silhouette")]
     assert len(edges) == 2
     u = edges[0].get_xdata()
     assert len(u) == 40 and np.isfinite(u).sum() >= 30
@@ -101,7 +101,7 @@ def test_plot_features_shows_truth_deliveries_and_lost_frames(noisy_run):
     delivered = [line for line in axs[1].lines if line.get_label().startswith(r"$r$ delivered")][0]
     assert len(delivered.get_xdata()) == int((log.img_arrived & np.isfinite(log.img_chi).all(axis=1)).sum())
     # one Axes: both quantities on it
-    ax = plots.plot_features(log, ax=plots.mission._new_axes((6, 3)))
+    ax = plots.plot_features(log, ax=plots.style.new_axes((6, 3)))
     assert _n_lines(ax) >= 4
 
 

@@ -169,7 +169,7 @@ def test_panel_runs_and_redraws_on_a_slider(panel):
     ("N", 0, "N must be a whole number >= 1"),
     ("phi_r", -0.2, "phi must be finite and >= 0"),
     ("psi_scale", -0.5, "psi must be finite and >= 0"),
-    ("tp", 0.0, "tp must be > 0"),
+    ("tp", 0.0, "OcpOptions.tp must be a finite number in (0, inf) s, got 0.0"),
 ])
 def test_panel_shows_invalid_values(panel, key, value, match):
     old = panel.sliders[key].value

@@ -13,6 +13,7 @@ from matplotlib.animation import FuncAnimation
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from vs_lib.plots import style
 from vs_lib.plots.prediction import draw_midlines
 from vs_lib.plots.world import plot_track_3d
 
@@ -61,9 +62,10 @@ def flight_animation(result, scenario, fps: float = 10.0, speed: float = 2.0, ma
     a3d = fig.add_subplot(1, 2, 2, projection="3d")
     plot_track_3d(scenario.pipeline, ax=a3d)
     path = np.asarray(log.p)
-    a3d.plot(path[:, 0], path[:, 1], path[:, 2], color="0.75", linewidth=0.8, label="whole flight")
-    (trail,) = a3d.plot([], [], [], color="#d62728", linewidth=1.6, label="flown so far")
-    (dot,) = a3d.plot([], [], [], marker="o", color="#d62728", markersize=6, linestyle="none")
+    a3d.plot(path[:, 0], path[:, 1], path[:, 2], color=style.color("whole_path"), linewidth=0.8,
+             label="whole flight")
+    (trail,) = a3d.plot([], [], [], color=style.color("path"), linewidth=1.6, label="flown so far")
+    (dot,) = a3d.plot([], [], [], marker="o", color=style.color("path"), markersize=6, linestyle="none")
     a3d.legend(fontsize=7, loc="upper left")
 
     def draw(i):

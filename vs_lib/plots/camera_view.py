@@ -8,17 +8,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Rectangle
 
-from vs_lib.plots.mission import SIM_COLORS, _new_axes
+from vs_lib.plots import style
 from vs_lib.sensing.silhouette import FULL, observe_pipeline, silhouette_on_rows
-
-#: Colours used for the camera view, defined once.
-COLORS = {
-    "pipe": "#c9c9c9",
-    "edge": "#1f4e9c",
-    "midline": "#d62728",
-    "centre": "#2ca02c",
-    "rows": "#7f7f7f",
-}
 
 
 def _pixel_line(l_norm, camera) -> np.ndarray:
@@ -122,25 +113,25 @@ def draw_camera_view(view, camera, ax=None, title=None):
         side = math.copysign(1.0, lp[0] * mid_u + lp[1] * mid_v + lp[2])
         poly = _clip_polygon(poly, lp, side)
     if len(poly) >= 3:
-        ax.fill(poly[:, 0], poly[:, 1], facecolor=COLORS["pipe"], edgecolor="none", zorder=1)
+        ax.fill(poly[:, 0], poly[:, 1], facecolor=style.color("image_pipe"), edgecolor="none", zorder=1)
 
     # Edges, clipped to the image.
     for k, l in enumerate(view.edges):
         seg = _clip_line(_pixel_line(l, camera), camera)
         if seg is not None:
             (u0, v0), (u1, v1) = seg
-            ax.plot([u0, u1], [v0, v1], color=COLORS["edge"], linewidth=2.2, zorder=3,
+            ax.plot([u0, u1], [v0, v1], color=style.color("silhouette"), linewidth=2.2, zorder=3,
                     label="pipe edges" if k == 0 else None)
 
     # Feature rows.
     for k, y in enumerate((view.eta1[1], view.eta2[1])):
         v = camera.fv * y + camera.cv
-        ax.plot([0, W], [v, v], color=COLORS["rows"], linestyle=":", linewidth=1.0, zorder=2,
+        ax.plot([0, W], [v, v], color=style.color("feature_rows"), linestyle=":", linewidth=1.0, zorder=2,
                 label="feature rows" if k == 0 else None)
 
     # Image centre line (desired midline).
     # Drawn above the midline, dashed, so both show when the pipe is centred.
-    ax.plot([camera.cu, camera.cu], [0, H], color=COLORS["centre"], linestyle="--", linewidth=1.2,
+    ax.plot([camera.cu, camera.cu], [0, H], color=style.color("reference"), linestyle="--", linewidth=1.2,
             zorder=4.5, label=r"image centre ($\chi_d$)")
 
     # Midline through eta1, eta2: x sin(theta) + y cos(theta) = r.
@@ -148,14 +139,14 @@ def draw_camera_view(view, camera, ax=None, title=None):
     seg = _clip_line(_pixel_line((math.sin(theta), math.cos(theta), -r), camera), camera)
     if seg is not None:
         (u0, v0), (u1, v1) = seg
-        ax.plot([u0, u1], [v0, v1], color=COLORS["midline"], linewidth=1.6, zorder=4, label="midline")
+        ax.plot([u0, u1], [v0, v1], color=style.color("truth"), linewidth=1.6, zorder=4, label="midline")
     eu, ev = camera.pixel_from_normalized(np.array([view.eta1[0], view.eta2[0]]),
                                           np.array([view.eta1[1], view.eta2[1]]))
-    ax.plot(eu, ev, "o", color=COLORS["midline"], markersize=6, zorder=5)
+    ax.plot(eu, ev, "o", color=style.color("truth"), markersize=6, zorder=5)
     for name, uu, vv in ((r"$\eta_1$", eu[0], ev[0]), (r"$\eta_2$", eu[1], ev[1])):
         if 0 <= uu <= W and 0 <= vv <= H:
             ax.annotate(name, (uu, vv), xytext=(6, -10), textcoords="offset points",
-                        color=COLORS["midline"], fontsize=11, zorder=6)
+                        color=style.color("truth"), fontsize=11, zorder=6)
 
     text = (rf"$\theta$ = {theta:.4f} rad ({math.degrees(theta):.1f}$^\circ$)" "\n"
             rf"$r$ = {r:+.4f}" "\n"
@@ -216,7 +207,7 @@ def draw_pipeline_view(camera, p_WB, R_WB, pipeline, rows, ax=None, n_rows=48, m
         if measured_chi.shape != (2,):
             raise ValueError(f"measured_chi must be (theta, r) of shape (2,), got shape {measured_chi.shape}")
     if ax is None:
-        ax = _new_axes((6.4, 6.4 * camera.height / camera.width + 1.2))
+        ax = style.new_axes((6.4, 6.4 * camera.height / camera.width + 1.2))
     W, H = camera.width, camera.height
     a, b = pipeline.pieces()
     v_rows = np.linspace(0.0, H, n_rows)
@@ -232,21 +223,22 @@ def draw_pipeline_view(camera, p_WB, R_WB, pipeline, rows, ax=None, n_rows=48, m
 
     both = np.isfinite(u).all(axis=0)
     body = ax.fill_betweenx(v_rows, np.where(both, u[0], np.nan), np.where(both, u[1], np.nan),
-                            where=both, facecolor=COLORS["pipe"], edgecolor="none", zorder=1)
+                            where=both, facecolor=style.color("image_pipe"), edgecolor="none", zorder=1)
     body.set_clip_path(clip)
     for k in range(2):
-        (line,) = ax.plot(u[k], v_rows, color=COLORS["edge"], linewidth=2.2, zorder=3,
+        (line,) = ax.plot(u[k], v_rows, color=style.color("silhouette"), linewidth=2.2, zorder=3,
                           label="pipe edges" if k == 0 else None)
         line.set_clip_path(clip)
-    (mid,) = ax.plot(np.where(both, u.mean(axis=0), np.nan), v_rows, color=COLORS["midline"], linewidth=1.4,
+    (mid,) = ax.plot(np.where(both, u.mean(axis=0), np.nan), v_rows, color=style.color("truth"),
+                     linewidth=1.4,
                      zorder=4, label="midline (every row)")
     mid.set_clip_path(clip)
 
     # Feature rows.
     for k, v in enumerate((rows.center, rows.front)):
-        ax.plot([0, W], [v, v], color=COLORS["rows"], linestyle=":", linewidth=1.0, zorder=2,
+        ax.plot([0, W], [v, v], color=style.color("feature_rows"), linestyle=":", linewidth=1.0, zorder=2,
                 label="feature rows" if k == 0 else None)
-    ax.plot([camera.cu, camera.cu], [0, H], color=COLORS["centre"], linestyle="--", linewidth=1.2,
+    ax.plot([camera.cu, camera.cu], [0, H], color=style.color("reference"), linestyle="--", linewidth=1.2,
             zorder=4.5, label=r"image centre ($\chi_d$)")
 
     def chi_line(chi, **kw):
@@ -256,13 +248,13 @@ def draw_pipeline_view(camera, p_WB, R_WB, pipeline, rows, ax=None, n_rows=48, m
             ax.plot([u0, u1], [v0, v1], **kw)
 
     if view.status == FULL:
-        chi_line(view.chi, color=SIM_COLORS["chi_line"], linestyle="--", linewidth=1.2, zorder=5,
+        chi_line(view.chi, color=style.color("chi_line"), linestyle="--", linewidth=1.2, zorder=5,
                  label=r"$\chi$ line through $\eta_1, \eta_2$")
         eu, ev = camera.pixel_from_normalized(np.array([view.eta1[0], view.eta2[0]]),
                                               np.array([view.eta1[1], view.eta2[1]]))
-        ax.plot(eu, ev, "o", color=COLORS["midline"], markersize=6, zorder=6)
+        ax.plot(eu, ev, "o", color=style.color("truth"), markersize=6, zorder=6)
         for name, uu, vv in ((r"$\eta_1$", eu[0], ev[0]), (r"$\eta_2$", eu[1], ev[1])):
-            ax.annotate(name, (uu, vv), xytext=(6, -12), textcoords="offset points", color=COLORS["midline"],
+            ax.annotate(name, (uu, vv), xytext=(6, -12), textcoords="offset points", color=style.color("truth"),
                         fontsize=11, zorder=7)
         ue = camera.fu * view.edge_x + camera.cu          # [row, side]
         for row, (v, name, w) in enumerate(((rows.center, r"$\rho$", view.rho),
@@ -279,7 +271,7 @@ def draw_pipeline_view(camera, p_WB, R_WB, pipeline, rows, ax=None, n_rows=48, m
     else:
         text = f"detection: {view.status} (no chi)"
     if measured_chi is not None:
-        chi_line(measured_chi, color=SIM_COLORS["measured"], linewidth=1.8, zorder=5.5,
+        chi_line(measured_chi, color=style.color("detection"), linewidth=1.8, zorder=5.5,
                  label=r"measured $\chi$")
         text += (f"\nmeasured: " rf"$\theta - \pi/2$ = {math.degrees(measured_chi[0] - math.pi / 2):+.2f}$^\circ$, "
                  rf"$r$ = {measured_chi[1]:+.4f}")

@@ -19,32 +19,15 @@ Every function draws into the given Axes or into a new
 from __future__ import annotations
 
 import numpy as np
-from matplotlib.figure import Figure
 
+from vs_lib.plots import style
 from vs_lib.plots.world import plot_track_3d
 
-#: Colours of the three world / body axes, defined once.
-AXIS_COLORS = ("#1f77b4", "#d62728", "#2ca02c")
-#: Colours of the other lines of these figures.
-CTRL_COLORS = {
-    "yaw_rate": "#000000",
-    "thrust": "#8c564b",
-    "hist": "#7f9fbf",
-    "median": "#1f4e9c",
-    "p95": "#d62728",
-    "start": "#2ca02c",
-    "end": "#000000",
-}
+#: Palette keys (:mod:`vs_lib.plots.style`) of the three world / body axes.
+AXIS_KEYS = ("x", "y", "z")
+
 #: Spacing of the drop lines of :func:`plot_path_over_pipe`, m of flown distance.
 DROP_STEP = 2.0
-
-
-def _new_axes(figsize, nrows=1, sharex=False):
-    """A new Figure (no pyplot state) with ``nrows`` stacked Axes."""
-
-    fig = Figure(figsize=figsize, layout="constrained")
-    axs = fig.subplots(nrows, 1, sharex=sharex, squeeze=False)[:, 0]
-    return axs[0] if nrows == 1 else axs
 
 
 def plot_commands(log, ax=None):
@@ -76,37 +59,37 @@ def plot_commands(log, ax=None):
     ndarray of 3 Axes
     """
     if ax is None:
-        ax = _new_axes((8.0, 6.5), nrows=3, sharex=True)
+        ax = style.new_axes((8.0, 6.5), nrows=3, sharex=True)
     if np.ndim(ax) != 1 or len(ax) != 3:
         raise ValueError("ax must be a sequence of 3 Axes (velocity, rates, thrust)")
     a_v, a_w, a_c = ax
     t = log.t
     names = ("x_W", "y_W", "z_W")
     has_v = bool(np.isfinite(log.cmd_v).any())
-    for i, (name, color) in enumerate(zip(names, AXIS_COLORS)):
+    for i, (name, color) in enumerate(zip(names, map(style.color, AXIS_KEYS))):
         if has_v:
             a_v.plot(t, log.cmd_v[:, i], color=color, linewidth=1.3, label=f"{name} command")
         a_v.plot(t, log.v[:, i], color=color, linewidth=0.7, alpha=0.7, linestyle="--")
-    a_v.plot([], [], color="0.4", linewidth=0.7, linestyle="--", label="flown")
+    a_v.plot([], [], color=style.color("neutral"), linewidth=0.7, linestyle="--", label="flown")
     if not has_v:
         a_v.text(0.5, 0.5, "no velocity command (thrust-and-rates controller)", transform=a_v.transAxes,
-                 ha="center", va="center", fontsize=9, color="0.3")
+                 ha="center", va="center", fontsize=9, color=style.color("muted_text"))
     a_v.set_ylabel("velocity (m/s)")
     a_v.set_title("world velocity: command (solid) and flown (dashed)", fontsize=10)
     if np.isfinite(log.cmd_yaw_rate).any():
-        a_w.plot(t, log.cmd_yaw_rate, color=CTRL_COLORS["yaw_rate"], linewidth=1.4,
+        a_w.plot(t, log.cmd_yaw_rate, color=style.color("yaw_rate"), linewidth=1.4,
                  label="yaw-rate command")
-    for i, (name, color) in enumerate(zip(("x", "y", "z"), AXIS_COLORS)):
+    for i, (name, color) in enumerate(zip(("x", "y", "z"), map(style.color, AXIS_KEYS))):
         a_w.plot(t, log.cmd_omega[:, i], color=color, linewidth=0.9, alpha=0.8,
                  label=rf"$\omega_{name}$ to plant")
     a_w.set_ylabel("rate (rad/s)")
     a_w.set_title("yaw-rate command and the body rates sent to the plant", fontsize=10)
-    a_c.plot(t, log.cmd_c, color=CTRL_COLORS["thrust"], linewidth=1.0, label="collective thrust $c$ to plant")
+    a_c.plot(t, log.cmd_c, color=style.color("thrust"), linewidth=1.0, label="collective thrust $c$ to plant")
     a_c.set_ylabel("thrust (N)")
     a_c.set_title("collective thrust sent to the plant (before its thrust map)", fontsize=10)
     a_c.set_xlabel("t (s)")
     for a in (a_v, a_w):
-        a.axhline(0.0, color="0.6", linewidth=0.6)
+        a.axhline(0.0, color=style.color("zero_line"), linewidth=0.6)
     for a in ax:
         a.grid(True, linewidth=0.3)
         a.legend(loc="best", fontsize=7, ncol=4)
@@ -136,7 +119,7 @@ def plot_solve_times(log, ax=None, bins=40):
     if bins < 1:
         raise ValueError(f"bins must be >= 1, got {bins}")
     if ax is None:
-        ax = _new_axes((6.0, 3.2))
+        ax = style.new_axes((6.0, 3.2))
     dg = getattr(log, "diagnostics", None) or {}
     ms = np.asarray(dg.get("solve_ms", np.zeros(0)), dtype=float)
     ms = ms[np.isfinite(ms)]
@@ -146,14 +129,14 @@ def plot_solve_times(log, ax=None, bins=40):
         why = ("no solve_ms in the diagnostics (a controller without an optimizer)" if "solve_ms" not in dg
                else "no solves logged (solve_ms is NaN on every tick)")
         ax.text(0.5, 0.5, f"No MPC solve times:\n{why}", transform=ax.transAxes, ha="center", va="center",
-                fontsize=9, color="#a00000")
+                fontsize=9, color=style.color("warning_text"))
         ax.set_title("MPC solve times")
         return ax
     med, p95 = float(np.median(ms)), float(np.percentile(ms, 95))
-    ax.hist(ms, bins=bins, color=CTRL_COLORS["hist"], edgecolor="white", linewidth=0.5,
+    ax.hist(ms, bins=bins, color=style.color("solve_hist"), edgecolor="white", linewidth=0.5,
             label=f"{ms.size} solves")
-    ax.axvline(med, color=CTRL_COLORS["median"], linewidth=1.5, label=f"median {med:.2f} ms")
-    ax.axvline(p95, color=CTRL_COLORS["p95"], linewidth=1.5, linestyle="--", label=f"95th percentile {p95:.2f} ms")
+    ax.axvline(med, color=style.color("solve"), linewidth=1.5, label=f"median {med:.2f} ms")
+    ax.axvline(p95, color=style.color("p95"), linewidth=1.5, linestyle="--", label=f"95th percentile {p95:.2f} ms")
     ax.set_title(f"MPC solve times: median {med:.2f} ms, p95 {p95:.2f} ms, max {ms.max():.2f} ms")
     ax.grid(True, linewidth=0.3)
     ax.legend(loc="upper right", fontsize=8)
@@ -187,9 +170,7 @@ def plot_path_over_pipe(pipeline, log, ax=None):
     if path.ndim != 2 or path.shape[1] != 3 or len(path) == 0:
         raise ValueError(f"log.p must hold positions of shape (K >= 1, 3), got {path.shape}")
     if ax is None:
-
-        fig = Figure(figsize=(7.5, 5.5), layout="constrained")
-        ax = fig.add_subplot(projection="3d")
+        ax = style.new_axes((7.5, 5.5), projection="3d")
     elif getattr(ax, "name", "") != "3d":
         raise ValueError("ax must be a 3D Axes (projection='3d')")
     plot_track_3d(pipeline, ax=ax, path=path)
@@ -199,9 +180,11 @@ def plot_path_over_pipe(pipeline, log, ax=None):
     picks = np.searchsorted(along, np.arange(0.0, along[-1] + 1e-9, DROP_STEP))
     for k in np.unique(np.minimum(picks, len(path) - 1)):
         top = pipeline.nearest_xy(path[k])[1][2] + 0.5 * pipeline.D
-        ax.plot([path[k, 0]] * 2, [path[k, 1]] * 2, [path[k, 2], top], color="0.45", linewidth=0.6)
-    ax.plot([], [], color="0.45", linewidth=0.6, label=f"drop to the pipe top (every {DROP_STEP:g} m)")
-    ax.plot(path[:1, 0], path[:1, 1], path[:1, 2], "o", color=CTRL_COLORS["start"], markersize=5, label="start")
-    ax.plot(path[-1:, 0], path[-1:, 1], path[-1:, 2], "x", color=CTRL_COLORS["end"], markersize=7, label="end")
+        ax.plot([path[k, 0]] * 2, [path[k, 1]] * 2, [path[k, 2], top], color=style.color("drop_line"),
+                linewidth=0.6)
+    ax.plot([], [], color=style.color("drop_line"), linewidth=0.6,
+            label=f"drop to the pipe top (every {DROP_STEP:g} m)")
+    ax.plot(path[:1, 0], path[:1, 1], path[:1, 2], "o", color=style.color("start"), markersize=5, label="start")
+    ax.plot(path[-1:, 0], path[-1:, 1], path[-1:, 2], "x", color=style.color("end"), markersize=7, label="end")
     ax.legend(loc="upper left", fontsize=8)
     return ax

@@ -12,13 +12,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from matplotlib.figure import Figure
 
+from vs_lib.plots import style
 from vs_lib.sensing.silhouette import FULL
-
-#: Colours of the detection overlay.
-VISION_COLORS = {"edges": "#ffffff", "boundary": "#ff7f0e", "detected": "#d62728", "true": "#2ca02c",
-                 "rows": "#bbbbbb"}
 
 
 def _midline_px(view, camera):
@@ -54,23 +50,23 @@ def draw_detection(image, detection, camera, rows=None, true_view=None, ax=None,
     if img.ndim != 2 or img.shape != (camera.height, camera.width):
         raise ValueError(f"image must be ({camera.height}, {camera.width}) for this camera, got {img.shape}")
     if ax is None:
-        ax = Figure(figsize=(7.0, 4.6), layout="constrained").subplots()
+        ax = style.new_axes((7.0, 4.6))
     ax.imshow(img, cmap="gray", vmin=0.0, vmax=1.0, interpolation="nearest")
     if rows is not None:
         for v in (rows.center, rows.front):            # pixel rows
-            ax.axhline(float(v), color=VISION_COLORS["rows"], linestyle=":", linewidth=0.8)
+            ax.axhline(float(v), color=style.color("feature_rows"), linestyle=":", linewidth=0.8)
     for i, pts in enumerate(detection.edges_px):
         pts = np.asarray(pts)
         if pts.size:
-            ax.plot(pts[:, 0], pts[:, 1], ".", color=VISION_COLORS["edges"], markersize=3,
+            ax.plot(pts[:, 0], pts[:, 1], ".", color=style.color("image_edges"), markersize=3,
                     label="edge inliers" if i == 0 else None)
     vv = np.arange(camera.height, dtype=float)
     for i, c in enumerate(np.asarray(detection.curves_px)):
         if np.all(np.isfinite(c)):
-            ax.plot(np.polyval(c, vv), vv, color=VISION_COLORS["boundary"], linewidth=1.2,
+            ax.plot(np.polyval(c, vv), vv, color=style.color("boundary"), linewidth=1.2,
                     label="fitted boundaries" if i == 0 else None)
-    for view, key, style, label in ((detection.view, "detected", "-", "detected midline"),
-                                    (true_view, "true", "--", "true midline")):
+    for view, key, linestyle, label in ((detection.view, "detection", "-", "detected midline"),
+                                        (true_view, "truth", "--", "true midline")):
         m = _midline_px(view, camera)
         if m is not None:
             # extend the line through the two row points over the whole image height
@@ -78,7 +74,7 @@ def draw_detection(image, detection, camera, rows=None, true_view=None, ax=None,
             if abs(dv) > 1e-9:
                 u_top = m[0, 0] + du / dv * (0 - m[0, 1])
                 u_bot = m[0, 0] + du / dv * (camera.height - m[0, 1])
-                ax.plot([u_top, u_bot], [0, camera.height], style, color=VISION_COLORS[key], linewidth=1.8,
+                ax.plot([u_top, u_bot], [0, camera.height], linestyle, color=style.color(key), linewidth=1.8,
                         label=label)
     ax.set_xlim(0, camera.width)
     ax.set_ylim(camera.height, 0)

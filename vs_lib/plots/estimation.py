@@ -18,20 +18,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from vs_lib.analysis.errors import estimate_rmse
+from vs_lib.plots import style
 
-#: Colours of the estimate figures, defined once.
-EST_COLORS = {
-    "true": "#222222",
-    "meas": "#1f77b4",
-    "unreliable": "#9a9a9a",
-    "estimate": "#d62728",
-    "band": "#d62728",
-}
-#: Colours and labels of the five disturbance channels ``d = (d_theta, d_r, d_vx, d_vy, d_vz)`` (Eq. 10, 12).
-D_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b")
+#: Palette keys (:mod:`vs_lib.plots.style`) and labels of the five disturbance channels
+#: ``d = (d_theta, d_r, d_vx, d_vy, d_vz)`` (Eq. 10, 12): the feature channels in the colours of
+#: ``theta`` and ``r``, the acceleration channels in those of the world axes.
+D_KEYS = ("theta", "r", "x", "y", "z")
 D_LABELS = (r"$\hat d_\theta$", r"$\hat d_r$", r"$\hat d_{v_x}$", r"$\hat d_{v_y}$", r"$\hat d_{v_z}$")
 
 #: Per channel: column of ``chi``, diagnostics keys of the estimate and its variance, offset drawn, label, unit.
@@ -39,14 +33,6 @@ _CHANNELS = {
     "theta": (0, "chi_hat_theta", "P_theta", math.pi / 2, r"$\theta - \pi/2$", "rad"),
     "r": (1, "chi_hat_r", "P_r", 0.0, r"$r$", "normalized"),
 }
-
-
-def _new_axes(figsize, nrows=1, sharex=False):
-    """A new Figure (no pyplot state) with ``nrows`` stacked Axes."""
-
-    fig = Figure(figsize=figsize, layout="constrained")
-    axs = fig.subplots(nrows, 1, sharex=sharex, squeeze=False)[:, 0]
-    return axs[0] if nrows == 1 else axs
 
 
 def _diag(log, key: str) -> np.ndarray:
@@ -81,7 +67,7 @@ def plot_covariance_band(t, mean, var, ax=None, label="estimate", color=None, n_
     label : str
         Legend label of the line; the band is labelled ``± n_sigma σ``.
     color : str, optional
-        Default ``EST_COLORS["estimate"]``.
+        Default: the palette's ``"estimate"`` (:func:`vs_lib.plots.style.color`).
     n_sigma : float
         Half-width of the band in standard deviations (> 0); 2 covers about
         95 % of a Gaussian error whose variance is ``var``.
@@ -101,8 +87,8 @@ def plot_covariance_band(t, mean, var, ax=None, label="estimate", color=None, n_
     if not (math.isfinite(n_sigma) and n_sigma > 0):
         raise ValueError(f"n_sigma must be > 0, got {n_sigma}")
     if ax is None:
-        ax = _new_axes((8.0, 3.0))
-    color = color or EST_COLORS["estimate"]
+        ax = style.new_axes((8.0, 3.0))
+    color = color or style.color("estimate")
     half = n_sigma * np.sqrt(var)
     has_band = np.isfinite(half) & np.isfinite(mean)
     if np.any(has_band):
@@ -115,9 +101,11 @@ def plot_covariance_band(t, mean, var, ax=None, label="estimate", color=None, n_
 def plot_estimate(log, ax=None, channel: str = "r", band: bool = True):
     """One feature channel over a mission: truth, camera measurements and the filter's estimate.
 
-    The true feature (exact silhouette, every tick) is a black line; each
-    delivered frame is a dot at the tick it arrives (grey crosses: frames the
-    detector flagged unreliable); the estimate ``chi_hat`` is the red line,
+    The true feature (exact silhouette, every tick) is a green line; each
+    delivered frame is a vermillion dot at the tick it arrives (grey crosses:
+    frames the detector flagged unreliable); the estimate ``chi_hat`` is the
+    sky-blue line (the palette's truth, detection and estimate colours,
+    :mod:`vs_lib.plots.style`),
     with its ``±2σ`` band from the filter's ``P`` when ``band`` is set and the
     log has the variance (not in ``"hold"`` mode). The legend gives the RMSE
     of the estimate against the truth (:func:`vs_lib.analysis.estimate_rmse`).
@@ -142,15 +130,15 @@ def plot_estimate(log, ax=None, channel: str = "r", band: bool = True):
     var = log.diagnostics.get(pkey) if band else None
     var = np.full_like(est, np.nan) if var is None else np.asarray(var, dtype=float)
     if ax is None:
-        ax = _new_axes((8.0, 3.2))
+        ax = style.new_axes((8.0, 3.2))
     arrived = log.img_arrived & np.isfinite(log.img_chi).all(axis=1)
     good = arrived & log.img_reliable
     bad = arrived & ~log.img_reliable
-    ax.plot(log.t, log.chi_true[:, col] - offset, color=EST_COLORS["true"], linewidth=1.0, label=f"{name} true")
-    ax.plot(log.t[good], log.img_chi[good, col] - offset, ".", color=EST_COLORS["meas"], markersize=3.5,
+    ax.plot(log.t, log.chi_true[:, col] - offset, color=style.color("truth"), linewidth=1.0, label=f"{name} true")
+    ax.plot(log.t[good], log.img_chi[good, col] - offset, ".", color=style.color("detection"), markersize=3.5,
             alpha=0.6, label=f"frames ({good.sum()})")
     if np.any(bad):
-        ax.plot(log.t[bad], log.img_chi[bad, col] - offset, "x", color=EST_COLORS["unreliable"], markersize=4,
+        ax.plot(log.t[bad], log.img_chi[bad, col] - offset, "x", color=style.color("unreliable"), markersize=4,
                 label=f"unreliable frames ({bad.sum()})")
     rmse = getattr(estimate_rmse(log), channel)
     plot_covariance_band(log.t, est - offset, var, ax=ax, label=f"estimate (RMSE {rmse:.4f})")
@@ -161,7 +149,7 @@ def plot_estimate(log, ax=None, channel: str = "r", band: bool = True):
         half = 2.0 * np.sqrt(var[np.isfinite(var)])
         pad = max(float(np.median(half)) if half.size else 0.0, 0.1 * float(np.ptp(vals)), 1e-3)
         ax.set_ylim(float(vals.min()) - pad, float(vals.max()) + pad)
-    ax.axhline(0.0, color="0.6", linewidth=0.6)
+    ax.axhline(0.0, color=style.color("zero_line"), linewidth=0.6)
     ax.grid(True, linewidth=0.3)
     ax.set_xlabel("t (s)")
     ax.set_ylabel(f"{name} ({unit})")
@@ -191,16 +179,16 @@ def plot_disturbance(log, ax=None):
     """
     d = np.column_stack([_diag(log, f"d_hat_{i}") for i in range(5)])
     if ax is None:
-        ax = _new_axes((8.0, 4.2), nrows=2, sharex=True)
+        ax = style.new_axes((8.0, 4.2), nrows=2, sharex=True)
     pair = np.ndim(ax) == 1
     if pair and len(ax) != 2:
         raise ValueError(f"ax must be one Axes or a pair of Axes, got {len(ax)}")
     axs = list(ax) if pair else [ax, ax]
     for i in range(5):
         a = axs[0] if i < 2 else axs[1]
-        a.plot(log.t, d[:, i], color=D_COLORS[i], linewidth=1.1, label=D_LABELS[i])
+        a.plot(log.t, d[:, i], color=style.color(D_KEYS[i]), linewidth=1.1, label=D_LABELS[i])
     for a in (axs if pair else axs[:1]):
-        a.axhline(0.0, color="0.6", linewidth=0.6)
+        a.axhline(0.0, color=style.color("zero_line"), linewidth=0.6)
         a.grid(True, linewidth=0.3)
         a.legend(loc="upper right", fontsize=7, ncol=3 if pair else 5)
     if pair:

@@ -9,9 +9,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from vs_lib.plots import style
 from vs_lib.sensing.sensors import (
     EVENT_LOST,
     EVENT_NAMES,
@@ -23,46 +23,11 @@ from vs_lib.sensing.sensors import (
 # ---------------------------------------------------------------------------
 # The simulator: camera view of a pipeline, features, timing, wind
 # ---------------------------------------------------------------------------
-#: Colours of the simulator figures, defined once.
-SIM_COLORS = {
-    "measured": "#ff7f0e",
-    "chi_line": "#8c1515",
-    "true": "#1f4e9c",
-    "delivered": "#d62728",
-    "theta": "#1f4e9c",
-    "r": "#9467bd",
-    "physics": "#b0b0b0",
-    "tick": "#4d4d4d",
-}
-
-
 #: Smallest half-range of a feature axis of :func:`plot_features` (rad or normalized).
 MIN_FEATURE_SPAN = 1e-3
 
-
-#: Colour and label of each frame event (``vs_lib.sensing.sensors.EVENT_*``, in that order).
-EVENT_COLORS = ("#2ca02c", "#ff7f0e", "#7f7f7f", "#d62728", "#000000")
-
-
-def _new_axes(figsize, nrows=1, sharex=False):
-    """A new Figure (no pyplot state) with ``nrows`` stacked Axes."""
-
-    fig = Figure(figsize=figsize, layout="constrained")
-    axs = fig.subplots(nrows, 1, sharex=sharex, squeeze=False)[:, 0]
-    return axs[0] if nrows == 1 else axs
-
-
-def _event_rug(ax, log, events, y, transform):
-    """Markers at the capture times of frames with the given events, at axes height ``y``."""
-
-    markers = {"lost": "x", "outlier": "^", "partial": "s", "not visible": "s"}
-    for ev in events:
-        sel = log.frames_event == ev
-        if np.any(sel):
-            name = EVENT_NAMES[ev]
-            ax.plot(log.frames_t[sel], np.full(sel.sum(), y), linestyle="none", marker=markers.get(name, "|"),
-                    markersize=5, color=EVENT_COLORS[ev], transform=transform, clip_on=False,
-                    label=f"{name} frame ({sel.sum()})")
+#: Height of the frame-event markers of :func:`plot_features`, as a fraction of the Axes height.
+EVENT_RUG_Y = 0.03
 
 
 def plot_features(log, ax=None):
@@ -91,21 +56,21 @@ def plot_features(log, ax=None):
     """
 
     if ax is None:
-        ax = _new_axes((8.0, 5.0), nrows=2, sharex=True)
+        ax = style.new_axes((8.0, 5.0), nrows=2, sharex=True)
     pair = np.ndim(ax) == 1
     if pair and len(ax) != 2:
         raise ValueError(f"ax must be one Axes or a pair of Axes, got {len(ax)}")
     axs = list(ax) if pair else [ax, ax]
     arrived = log.img_arrived & np.isfinite(log.img_chi).all(axis=1)
     series = ((0, r"$\theta - \pi/2$", "rad", log.chi_true[:, 0] - math.pi / 2,
-               log.img_chi[arrived, 0] - math.pi / 2, SIM_COLORS["theta"]),
-              (1, r"$r$", "normalized", log.chi_true[:, 1], log.img_chi[arrived, 1], SIM_COLORS["r"]))
+               log.img_chi[arrived, 0] - math.pi / 2, style.color("theta")),
+              (1, r"$r$", "normalized", log.chi_true[:, 1], log.img_chi[arrived, 1], style.color("r")))
     for i, name, unit, true, meas, color in series:
         a = axs[i]
         a.plot(log.t, true, color=color, linewidth=1.4, label=f"{name} true")
         a.plot(log.t[arrived], meas, ".", color=color, markersize=4,
                alpha=0.7, label=f"{name} delivered ({arrived.sum()})")
-        a.axhline(0.0, color="0.6", linewidth=0.6)
+        a.axhline(0.0, color=style.color("zero_line"), linewidth=0.6)
         a.grid(True, linewidth=0.3)
         if pair:
             a.set_ylabel(f"{name} ({unit})")
@@ -116,7 +81,9 @@ def plot_features(log, ax=None):
     axs[0].set_title("line feature: truth (line) and delivered measurements (dots)")
     targets = (axs[1],) if pair else (axs[0],)
     for a in targets:
-        _event_rug(a, log, (EVENT_LOST, EVENT_OUTLIER, EVENT_PARTIAL), 0.03, a.get_xaxis_transform())
+        style.draw_frame_events(a, log.frames_t, log.frames_event, EVENT_RUG_Y,
+                                events=(EVENT_LOST, EVENT_OUTLIER, EVENT_PARTIAL),
+                                transform=a.get_xaxis_transform(), clip_on=False)
     if not pair:
         axs[0].set_ylabel(r"$\theta - \pi/2$ (rad), $r$ (-)")
     axs[-1].set_xlabel("t (s)")
@@ -165,7 +132,7 @@ def plot_timing(log, t0, t1, ax=None, physics_hz=500.0, latency_s=0.0):
     if physics_hz is not None and not physics_hz > 0:
         raise ValueError(f"physics_hz must be > 0 Hz or None, got {physics_hz}")
     if ax is None:
-        ax = _new_axes((10.0, 3.4))
+        ax = style.new_axes((10.0, 3.4))
     lanes = {"physics": 0.0, "tick": 1.0, "capture": 2.0, "delivery": 3.0}
     h = 0.32
     # Physics grid.
@@ -173,13 +140,13 @@ def plot_timing(log, t0, t1, ax=None, physics_hz=500.0, latency_s=0.0):
     phys_label = f"physics {physics_hz:g} Hz" if physics_hz is not None else "physics (implicit)"
     if physics_hz is not None and n_phys <= 600:
         tp = np.arange(math.ceil(t0 * physics_hz - 1e-9), math.floor(t1 * physics_hz + 1e-9) + 1) / physics_hz
-        ax.vlines(tp, lanes["physics"] - 0.5 * h, lanes["physics"] + 0.5 * h, color=SIM_COLORS["physics"],
+        ax.vlines(tp, lanes["physics"] - 0.5 * h, lanes["physics"] + 0.5 * h, color=style.color("physics"),
                   linewidth=0.6)
     else:
         ax.text(0.5 * (t0 + t1), lanes["physics"], "(too dense to draw)", ha="center", va="center", fontsize=8)
     # Ticks.
     tk = log.t[(log.t >= t0 - 1e-9) & (log.t <= t1 + 1e-9)]
-    ax.vlines(tk, lanes["tick"] - h, lanes["tick"] + h, color=SIM_COLORS["tick"], linewidth=1.0)
+    ax.vlines(tk, lanes["tick"] - h, lanes["tick"] + h, color=style.color("tick"), linewidth=1.0)
     rate = lambda t: (t.size - 1) / (t[-1] - t[0]) if t.size > 1 and t[-1] > t[0] else math.nan  # noqa: E731
     tick_hz = rate(log.t)
     # Captures, coloured by event.
@@ -187,7 +154,7 @@ def plot_timing(log, t0, t1, ax=None, physics_hz=500.0, latency_s=0.0):
     ft, fe = log.frames_t[sel], log.frames_event[sel]
     for ev in np.unique(fe):
         m = fe == ev
-        ax.vlines(ft[m], lanes["capture"] - h, lanes["capture"] + h, color=EVENT_COLORS[ev], linewidth=2.2)
+        ax.vlines(ft[m], lanes["capture"] - h, lanes["capture"] + h, color=style.event_color(ev), linewidth=2.2)
     cam_hz = rate(log.frames_t)
     # Deliveries joined to their captures.
     queued = (log.frames_event != EVENT_LOST) & (log.frames_event != EVENT_NOT_VISIBLE)
@@ -195,7 +162,7 @@ def plot_timing(log, t0, t1, ax=None, physics_hz=500.0, latency_s=0.0):
     td = log.t[log.img_arrived & (log.t >= t0 - 1e-9) & (log.t <= t1 + 1e-9)]
     for t in td:
         i = np.searchsorted(qt, t - latency_s + 1e-9) - 1
-        color = EVENT_COLORS[qe[i]] if i >= 0 else "black"
+        color = style.event_color(qe[i]) if i >= 0 else style.color("neutral")
         ax.vlines(t, lanes["delivery"] - h, lanes["delivery"] + h, color=color, linewidth=2.2)
         if i >= 0:
             ax.annotate("", xy=(t, lanes["delivery"] - h), xytext=(qt[i], lanes["capture"] + h),
@@ -208,7 +175,7 @@ def plot_timing(log, t0, t1, ax=None, physics_hz=500.0, latency_s=0.0):
     ax.set_xlabel("t (s)")
     ax.grid(True, axis="x", linewidth=0.3)
     present = sorted(set(int(e) for e in fe))
-    handles = [Line2D([], [], color=EVENT_COLORS[e], linewidth=2.2, label=EVENT_NAMES[e]) for e in present]
+    handles = [Line2D([], [], color=style.event_color(e), linewidth=2.2, label=EVENT_NAMES[e]) for e in present]
     if handles:
         ax.legend(handles=handles, title="frame", loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8,
                   title_fontsize=8)
@@ -232,15 +199,16 @@ def plot_wind(log, ax=None):
     matplotlib.axes.Axes
     """
     if ax is None:
-        ax = _new_axes((8.0, 3.0))
+        ax = style.new_axes((8.0, 3.0))
     w = log.wind
     ok = np.isfinite(w).all(axis=1)
-    for i, (name, color) in enumerate(zip(("x_W", "y_W", "z_W"), ("#1f77b4", "#d62728", "#2ca02c"))):
+    for i, (name, color) in enumerate(zip(("x_W", "y_W", "z_W"), (style.color(k) for k in ("x", "y", "z")))):
         wi = w[ok, i]
         ax.plot(log.t[ok], wi, color=color, linewidth=1.2,
                 label=f"{name}: mean {wi.mean():+.2f}, std {wi.std():.2f} m/s" if wi.size else name)
-    ax.plot(log.t[ok], np.linalg.norm(w[ok], axis=1), color="black", linewidth=0.8, linestyle=":", label="speed")
-    ax.axhline(0.0, color="0.6", linewidth=0.6)
+    ax.plot(log.t[ok], np.linalg.norm(w[ok], axis=1), color=style.color("wind_speed"), linewidth=0.8, linestyle=":",
+            label="speed")
+    ax.axhline(0.0, color=style.color("zero_line"), linewidth=0.6)
     ax.set_xlabel("t (s)")
     ax.set_ylabel("wind (m/s)")
     ax.set_title("wind at the vehicle (world frame)")

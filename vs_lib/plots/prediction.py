@@ -7,8 +7,10 @@ global state); it always returns what it drew into.
 * :func:`draw_midlines`: the picture of the paper's Fig. 10: a camera image
   (pixels, origin top-left, ``v`` down, Eq. 4) on a dark background, like the
   black cloth under the pipe in the paper's experiments, with the image centre
-  line (yellow), the true midline (green, dashed), the detected midline (red),
-  the predicted or estimated midline (blue) and the detected edges (white).
+  line (yellow), the true midline (green, dashed), the detected midline
+  (vermillion), the predicted or estimated midline (sky blue) and the
+  detected edges (white): the palette's reference, truth, detection and
+  estimate colours (:mod:`vs_lib.plots.style`).
 * :func:`plot_prediction_error`: ``|chi_hat - chi_true|`` over a mission for
   ``theta`` and ``r``, with what happened to each camera frame (ok, outlier,
   lost, ...) marked along the time axis.
@@ -27,28 +29,21 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from vs_lib.analysis.errors import estimate_error, estimate_rmse
 from vs_lib.model.features import points_from_chi
-from vs_lib.sensing.sensors import EVENT_NAMES
+from vs_lib.plots import style
 
-#: Colours of the prediction figures, defined once (the paper's Fig. 10 and a dark image).
-COLORS = {
-    "background": "#101010",
-    "frame": "#5a5a5a",
-    "centre": "#ffd21f",
-    "true": "#2ecc40",
-    "detected": "#ff2a2a",
-    "estimated": "#3d8bff",
-    "edges": "#ffffff",
-    "rows": "#8a8a8a",
-    "theta": "#1f4e9c",
-    "r": "#9467bd",
+#: Palette key (:mod:`vs_lib.plots.style`) of each element of :func:`draw_midlines`, on its dark image.
+PALETTE_KEYS = {
+    "centre": "reference",
+    "true": "truth",
+    "detected": "detection",
+    "estimated": "estimate",
+    "edges": "image_edges",
+    "rows": "feature_rows",
 }
-#: Marker and colour of each frame event on the time axis (indexed by ``vs_lib.sensing.sensors.EVENT_*``).
-EVENT_STYLE = (("|", "#2ca02c"), ("^", "#ff7f0e"), ("s", "#7f7f7f"), ("x", "#d62728"), ("s", "#000000"))
 
 LABELS = {
     "centre": r"image centre line ($\chi_d$)",
@@ -58,13 +53,6 @@ LABELS = {
     "edges": "detected edges",
     "rows": "feature rows",
 }
-
-
-def _new_axes(figsize, nrows=1):
-
-    fig = Figure(figsize=figsize, layout="constrained")
-    axs = fig.subplots(nrows, 1, sharex=True, squeeze=False)[:, 0]
-    return axs[0] if nrows == 1 else axs
 
 
 def _check_chi(name: str, chi):
@@ -130,8 +118,8 @@ def draw_midlines(camera, rows, chi_true, chi_detected=None, chi_predicted=None,
     Eq. 4), on a dark background: the image centre line ``u = cu`` (yellow;
     a midline there is the desired ``chi_d = (pi/2, 0)``), the feature rows
     (grey, dotted; where ``eta1`` and ``eta2`` are read), the true midline
-    (green, dashed), the detected midline (red), the predicted or estimated
-    midline (blue), each the line ``x sin(theta) + y cos(theta) = r`` of its
+    (green, dashed), the detected midline (vermillion), the predicted or
+    estimated midline (sky blue), each the line ``x sin(theta) + y cos(theta) = r`` of its
     ``chi`` drawn through its points on the top and bottom image rows
     (:func:`vs_lib.model.features.points_from_chi`), and optionally the detected
     edges (white). A text box gives each line's ``theta - pi/2`` and ``r``.
@@ -174,14 +162,14 @@ def draw_midlines(camera, rows, chi_true, chi_detected=None, chi_predicted=None,
             "estimated": _check_chi("chi_predicted", chi_predicted)}
     edges = _edges(edges_px)
     if ax is None:
-        ax = _new_axes((6.4, 6.4 * camera.height / camera.width + 1.3))
+        ax = style.new_axes((6.4, 6.4 * camera.height / camera.width + 1.3))
     W, H = camera.width, camera.height
-    ax.add_patch(Rectangle((0, 0), W, H, facecolor=COLORS["background"], edgecolor=COLORS["frame"],
-                           linewidth=1.0, zorder=0))
+    ax.add_patch(Rectangle((0, 0), W, H, facecolor=style.color("image_background"),
+                           edgecolor=style.color("image_frame"), linewidth=1.0, zorder=0))
     clip = Rectangle((0, 0), W, H, transform=ax.transData, facecolor="none")
 
     def line(u, v, key, **kw):
-        (ln,) = ax.plot(u, v, color=COLORS[key], label=kw.pop("label", LABELS[key]), **kw)
+        (ln,) = ax.plot(u, v, color=style.color(PALETTE_KEYS[key]), label=kw.pop("label", LABELS[key]), **kw)
         ln.set_clip_path(clip)
         return ln
 
@@ -208,15 +196,16 @@ def draw_midlines(camera, rows, chi_true, chi_detected=None, chi_predicted=None,
     if text:
         ax.text(0.015, 0.975, "\n".join(text), transform=ax.transAxes, va="top", ha="left", fontsize=8,
                 color="white", zorder=9,
-                bbox=dict(boxstyle="round", facecolor="black", alpha=0.6, edgecolor=COLORS["frame"]))
+                bbox=dict(boxstyle="round", facecolor="black", alpha=0.6, edgecolor=style.color("image_frame")))
     margin = 0.02 * W
     ax.set_xlim(-margin, W + margin)
     ax.set_ylim(H + margin, -margin)      # v down, like an image
     ax.set_aspect("equal")
     ax.set_xlabel("u (px)")
     ax.set_ylabel("v (px)")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3, fontsize=8, facecolor=COLORS["background"],
-              edgecolor=COLORS["frame"], labelcolor="white", framealpha=1.0)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3, fontsize=8,
+              facecolor=style.color("image_background"), edgecolor=style.color("image_frame"), labelcolor="white",
+              framealpha=1.0)
     if title is not None:
         ax.set_title(title)
     return ax
@@ -229,8 +218,9 @@ def plot_prediction_error(log, ax=None):
     its RMSE over the ticks where both the estimate and the truth exist. The
     camera frames are marked along the bottom of each Axes at their capture
     times, by what happened to them (``vs_lib.sensing.sensors.EVENT_*``): ok
-    (green ``|``), outlier (orange triangle), lost (red cross), partial or
-    not visible (grey or black square); the bottom strip is kept free of the
+    (green ``|``), outlier (orange triangle), lost (vermillion cross), partial
+    or not visible (grey or black square;
+    :func:`vs_lib.plots.style.draw_frame_events`); the bottom strip is kept free of the
     curves for them.
 
     Parameters
@@ -254,12 +244,13 @@ def plot_prediction_error(log, ax=None):
 
     err = np.abs(estimate_error(log))
     if ax is None:
-        ax = _new_axes((8.0, 4.8), nrows=2)
+        ax = style.new_axes((8.0, 4.8), nrows=2, sharex=True)
     pair = np.ndim(ax) == 1
     if pair and len(ax) != 2:
         raise ValueError(f"ax must be one Axes or a pair of Axes, got {len(ax)}")
     axs = list(ax) if pair else [ax, ax]
-    names = ((r"$|\hat\theta - \theta|$", "rad", COLORS["theta"]), (r"$|\hat r - r|$", "normalized", COLORS["r"]))
+    names = ((r"$|\hat\theta - \theta|$", "rad", style.color("theta")),
+             (r"$|\hat r - r|$", "normalized", style.color("r")))
     rmse_all = estimate_rmse(log)
     for i, (name, unit, color) in enumerate(names):
         e = err[:, i]
@@ -270,15 +261,9 @@ def plot_prediction_error(log, ax=None):
         top = max(float(np.nanmax(drawn)) if np.isfinite(drawn).any() else 0.0, 1e-12) * 1.08
         strip = 0.16 * top                       # room below zero for the frame events
         a.set_ylim(-strip, top)
-        a.axhline(0.0, color="0.6", linewidth=0.6)
+        a.axhline(0.0, color=style.color("zero_line"), linewidth=0.6)
         a.grid(True, linewidth=0.3)
-        ev = np.asarray(log.frames_event)
-        for code in np.unique(ev):
-            marker, color = EVENT_STYLE[int(code)]
-            sel = ev == code
-            a.plot(np.asarray(log.frames_t)[sel], np.full(sel.sum(), -0.5 * strip), linestyle="none",
-                   marker=marker, markersize=4 if marker == "|" else 5, color=color,
-                   label=f"{EVENT_NAMES[int(code)]} frame ({sel.sum()})")
+        style.draw_frame_events(a, log.frames_t, log.frames_event, -0.5 * strip)
         a.legend(loc="upper right", fontsize=7, ncol=3)
         if pair:
             a.set_ylabel(f"error ({names[j][1]})")

@@ -30,35 +30,14 @@ import dataclasses
 import math
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from vs_lib.model import state as S
+from vs_lib.plots import style
 
-#: Colours of these figures, defined once.
-VMPC_COLORS = {
-    "theta": "#1f77b4",
-    "r": "#d62728",
-    "v_h": "#2ca02c",
-    "v_z": "#9467bd",
-    "prediction": "#000000",
-    "estimate": "#ff7f0e",
-    "reference": "#7f7f7f",
-    "solve": "#1f4e9c",
-    "height": "#8c564b",
-    "rho": "#17becf",
-    "rho_f": "#bcbd22",
-    "joint": "#bfbfbf",
-}
-#: Colours of the three body rates (x, y, z) and the thrust.
-INPUT_COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#8c564b")
-
-
-def _new_axes(figsize, nrows=1, sharex=False):
-    """A new Figure (no pyplot state) with ``nrows`` stacked Axes."""
-
-    fig = Figure(figsize=figsize, layout="constrained")
-    axs = fig.subplots(nrows, 1, sharex=sharex, squeeze=False)[:, 0]
-    return axs[0] if nrows == 1 else axs
+#: Palette keys (:mod:`vs_lib.plots.style`) of the optimization output ``x_o = [theta, r, v_h, v_z]``.
+OUTPUT_KEYS = ("theta", "r", "v_h", "v_z")
+#: Palette keys of the inputs ``[wx, wy, wz, c]`` (columns ``vs_lib.model.state.WX .. C``): body axes, thrust.
+INPUT_KEYS = ("x", "y", "z", "thrust")
 
 
 def _axes_sequence(ax, n, what):
@@ -161,10 +140,10 @@ def plot_horizon(horizon, log=None, t_solve=None, ax=None, lookback=None):
     the optimization output ``x_o`` of Eq. (19). The prediction (black dots,
     one per ``tp``) starts at the solve's initial state, which is the
     estimate (``chi_hat`` of the ESKF), not the truth. With a log, the true
-    ``chi`` and velocity (coloured line) are drawn from ``lookback`` s before
-    the solve to the end of the horizon, with the estimate ``chi_hat``
-    (orange, dotted) where the log has it. The references of Eq. (23) are
-    dashed grey: ``chi_d = (pi/2, 0)``, and ``v_hd``, ``v_zd`` when the
+    ``chi`` and velocity (a line in the quantity's colour) are drawn from
+    ``lookback`` s before the solve to the end of the horizon, with the
+    estimate ``chi_hat`` (sky blue, dotted) where the log has it. The
+    references of Eq. (23) are dashed yellow: ``chi_d = (pi/2, 0)``, and ``v_hd``, ``v_zd`` when the
     horizon carries its parameters ``p``.
 
     Parameters
@@ -199,14 +178,14 @@ def plot_horizon(horizon, log=None, t_solve=None, ax=None, lookback=None):
     if lookback < 0:
         raise ValueError(f"lookback must be >= 0 s, got {lookback}")
     if ax is None:
-        ax = _new_axes((8.0, 7.5), nrows=4, sharex=True)
+        ax = style.new_axes((8.0, 7.5), nrows=4, sharex=True)
     axs = _axes_sequence(ax, 4, "theta, r, v_h, v_z")
     pred = horizon.x_o
     pred[:, 0] -= math.pi / 2
     tk = horizon.times
     names = (r"$\theta - \pi/2$", r"$r$", r"$v_h$", r"$v_z$")
     units = ("rad", "-", "m/s", "m/s")
-    colors = [VMPC_COLORS[k] for k in ("theta", "r", "v_h", "v_z")]
+    colors = [style.color(k) for k in OUTPUT_KEYS]
     refs = [0.0, 0.0, None, None]
     if horizon.p is not None and len(horizon.p) >= 9:
         refs[2], refs[3] = float(horizon.p[7]), float(horizon.p[8])
@@ -221,15 +200,15 @@ def plot_horizon(horizon, log=None, t_solve=None, ax=None, lookback=None):
         for j in range(2):
             if est[j] is not None and np.isfinite(est[j][sel]).any():
                 e = np.asarray(est[j], float)[sel] - (math.pi / 2 if j == 0 else 0.0)
-                axs[j].plot(log.t[sel], e, ":", color=VMPC_COLORS["estimate"], linewidth=1.3,
+                axs[j].plot(log.t[sel], e, ":", color=style.color("estimate"), linewidth=1.3,
                             label="estimate (ESKF)")
     for j in range(4):
         a = axs[j]
-        a.plot(tk, pred[:, j], "o-", color=VMPC_COLORS["prediction"], markersize=2.5, linewidth=0.9,
+        a.plot(tk, pred[:, j], "o-", color=style.color("prediction"), markersize=2.5, linewidth=0.9,
                label="predicted at the solve")
         if refs[j] is not None:
-            a.axhline(refs[j], color=VMPC_COLORS["reference"], linestyle="--", linewidth=0.9, label="reference")
-        a.axvline(t0, color=VMPC_COLORS["reference"], linewidth=0.6)
+            a.axhline(refs[j], color=style.color("reference"), linestyle="--", linewidth=0.9, label="reference")
+        a.axvline(t0, color=style.color("neutral"), linewidth=0.6)
         a.set_ylabel(f"{names[j]} ({units[j]})")
         a.grid(True, linewidth=0.3)
         a.legend(loc="best", fontsize=7, ncol=2)
@@ -349,17 +328,17 @@ def plot_inputs(log, ax=None, bounds=None, hover_thrust=None):
     """
     bd = _bounds(bounds)
     if ax is None:
-        ax = _new_axes((8.0, 4.8), nrows=2, sharex=True)
+        ax = style.new_axes((8.0, 4.8), nrows=2, sharex=True)
     a_w, a_c = _axes_sequence(ax, 2, "body rates, thrust")
     t = log.t
     for i, name in enumerate(("x", "y", "z")):
-        a_w.plot(t, log.cmd_omega[:, i], color=INPUT_COLORS[i], linewidth=1.0, drawstyle="steps-post",
+        a_w.plot(t, log.cmd_omega[:, i], color=style.color(INPUT_KEYS[i]), linewidth=1.0, drawstyle="steps-post",
                  label=rf"$\omega_{name}$")
         if bd is not None:
             for b in (bd[0][i], bd[1][i]):
-                a_w.axhline(b, color=INPUT_COLORS[i], linestyle="--", linewidth=0.8, alpha=0.7)
+                a_w.axhline(b, color=style.color(INPUT_KEYS[i]), linestyle="--", linewidth=0.8, alpha=0.7)
     if bd is not None:
-        a_w.plot([], [], color="0.4", linestyle="--", linewidth=0.8, label="bounds")
+        a_w.plot([], [], color=style.color("neutral"), linestyle="--", linewidth=0.8, label="bounds")
         finite = np.abs(log.cmd_omega[np.isfinite(log.cmd_omega)])
         peak = float(finite.max()) if finite.size else 0.0
         w_max = float(np.max(np.abs(np.r_[bd[0][:3], bd[1][:3]])))
@@ -367,18 +346,19 @@ def plot_inputs(log, ax=None, bounds=None, hover_thrust=None):
             lim = max(1.3 * peak, 1e-3)
             a_w.set_ylim(-lim, lim)
             a_w.text(0.01, 0.03, f"bounds at ±{w_max:g} rad/s, off the scale", transform=a_w.transAxes,
-                     fontsize=7, color="0.3")
-    a_w.axhline(0.0, color="0.6", linewidth=0.5)
+                     fontsize=7, color=style.color("muted_text"))
+    a_w.axhline(0.0, color=style.color("zero_line"), linewidth=0.5)
     a_w.set_ylabel("body rate (rad/s)")
     a_w.set_title("body-rate commands to the plant", fontsize=10)
-    a_c.plot(t, log.cmd_c, color=INPUT_COLORS[3], linewidth=1.0, drawstyle="steps-post", label="$c$")
+    a_c.plot(t, log.cmd_c, color=style.color(INPUT_KEYS[S.C]), linewidth=1.0, drawstyle="steps-post", label="$c$")
     if hover_thrust is not None:
-        a_c.axhline(float(hover_thrust), color="0.5", linewidth=0.8, label=f"$m g$ = {float(hover_thrust):.2f} N")
+        a_c.axhline(float(hover_thrust), color=style.color("neutral"), linewidth=0.8,
+                    label=f"$m g$ = {float(hover_thrust):.2f} N")
     if bd is not None:
-        for b in (bd[0][3], bd[1][3]):
-            a_c.axhline(b, color=INPUT_COLORS[3], linestyle="--", linewidth=0.8, alpha=0.7)
-        a_c.plot([], [], color=INPUT_COLORS[3], linestyle="--", linewidth=0.8,
-                 label=f"bounds {bd[0][3]:.1f} .. {bd[1][3]:.1f} N")
+        for b in (bd[0][S.C], bd[1][S.C]):
+            a_c.axhline(b, color=style.color(INPUT_KEYS[S.C]), linestyle="--", linewidth=0.8, alpha=0.7)
+        a_c.plot([], [], color=style.color(INPUT_KEYS[S.C]), linestyle="--", linewidth=0.8,
+                 label=f"bounds {bd[0][S.C]:.1f} .. {bd[1][S.C]:.1f} N")
     a_c.set_ylabel("thrust (N)")
     a_c.set_title("collective thrust command (before the plant's thrust map)", fontsize=10)
     a_c.set_xlabel("t (s)")
@@ -409,7 +389,7 @@ def plot_solve_times_over_t(log, ax=None, budget_ms=None):
     matplotlib.axes.Axes
     """
     if ax is None:
-        ax = _new_axes((8.0, 2.8))
+        ax = style.new_axes((8.0, 2.8))
     dg = getattr(log, "diagnostics", None) or {}
     ms = np.asarray(dg.get("solve_ms", np.full(len(log.t), np.nan)), float)
     ok = np.isfinite(ms)
@@ -417,15 +397,15 @@ def plot_solve_times_over_t(log, ax=None, budget_ms=None):
     ax.set_ylabel("solve (ms)")
     if not ok.any():
         ax.text(0.5, 0.5, "no MPC solves logged", transform=ax.transAxes, ha="center", va="center",
-                fontsize=9, color="#a00000")
+                fontsize=9, color=style.color("warning_text"))
         ax.set_title("MPC solve times", fontsize=10)
         return ax
     med, p95 = float(np.median(ms[ok])), float(np.percentile(ms[ok], 95))
-    ax.plot(log.t[ok], ms[ok], ".", color=VMPC_COLORS["solve"], markersize=2.5, label=f"{ok.sum()} solves")
-    ax.axhline(med, color=VMPC_COLORS["solve"], linewidth=1.2, label=f"median {med:.2f} ms")
-    ax.axhline(p95, color="#d62728", linewidth=1.0, linestyle="--", label=f"p95 {p95:.2f} ms")
+    ax.plot(log.t[ok], ms[ok], ".", color=style.color("solve"), markersize=2.5, label=f"{ok.sum()} solves")
+    ax.axhline(med, color=style.color("solve"), linewidth=1.2, label=f"median {med:.2f} ms")
+    ax.axhline(p95, color=style.color("p95"), linewidth=1.0, linestyle="--", label=f"p95 {p95:.2f} ms")
     if budget_ms is not None:
-        ax.axhline(float(budget_ms), color="0.2", linewidth=1.0, linestyle=":",
+        ax.axhline(float(budget_ms), color=style.color("budget"), linewidth=1.0, linestyle=":",
                    label=f"tick period {float(budget_ms):g} ms")
     ax.set_ylim(0.0, 1.08 * max(float(ms[ok].max()), float(budget_ms or 0.0)))
     ax.set_title(f"MPC wall time per solve: median {med:.2f} ms, p95 {p95:.2f} ms, max {ms[ok].max():.1f} ms",
@@ -476,38 +456,38 @@ def plot_height_profile(log, pipeline, ax=None, rho_d=None, height_d=None, label
     if s.shape != np.shape(log.height) or s.shape != np.shape(log.rho_true):
         raise ValueError("log.s, log.height and log.rho_true must have the same length")
     if ax is None:
-        ax = _new_axes((9.0, 3.6))
+        ax = style.new_axes((9.0, 3.6))
     if np.ndim(ax) == 1:
         a_h, a_rho = _axes_sequence(ax, 2, "height, widths")
     else:
         a_h = ax
         a_rho = a_h.twinx()
     pre = f"{label}: " if label else ""
-    c_h = color or VMPC_COLORS["height"]
+    c_h = color or style.color("height")
     a_h.plot(s, log.height, color=c_h, linewidth=1.5, label=f"{pre}height above axis")
-    a_rho.plot(s, log.rho_true, color=color or VMPC_COLORS["rho"], linewidth=1.0, alpha=0.8 if color else 1.0,
+    a_rho.plot(s, log.rho_true, color=color or style.color("rho"), linewidth=1.0, alpha=0.8 if color else 1.0,
                linestyle="-." if color else "-", label=rf"{pre}$\rho$ (centre row)")
-    a_rho.plot(s, log.rho_f_true, color=color or VMPC_COLORS["rho_f"], linewidth=0.6, alpha=0.6,
+    a_rho.plot(s, log.rho_f_true, color=color or style.color("rho_f"), linewidth=0.6, alpha=0.6,
                linestyle=":" if color else "-", label=rf"{pre}$\rho_f$ (front row)")
     if height_d is not None:
-        a_h.axhline(float(height_d), color=VMPC_COLORS["height"], linestyle="--", linewidth=0.9,
+        a_h.axhline(float(height_d), color=style.color("height"), linestyle="--", linewidth=0.9,
                     label=f"$h_d$ = {float(height_d):.2f} m")
     if rho_d is not None:
-        a_rho.axhline(float(rho_d), color=VMPC_COLORS["rho"], linestyle="--", linewidth=0.9,
+        a_rho.axhline(float(rho_d), color=style.color("rho"), linestyle="--", linewidth=0.9,
                       label=rf"$\rho_d$ = {float(rho_d):g} px")
     if not any(ln.get_gid() == "joint" for ln in a_h.get_lines()):   # joints and labels once per Axes
         joints = np.asarray(pipeline.joints, float)
         for sj in joints[1:-1]:
-            a_h.axvline(sj, color=VMPC_COLORS["joint"], linewidth=0.8, gid="joint")
+            a_h.axvline(sj, color=style.color("joint"), linewidth=0.8, gid="joint")
         for k, seg in enumerate(pipeline.segments):
             mid = 0.5 * (joints[k] + joints[k + 1])
             text = f"{seg.slope_deg:+g}°" if seg.slope_deg else "level"
             a_h.text(mid, 0.97, text, transform=a_h.get_xaxis_transform(), ha="center", va="top", fontsize=8,
-                     color="0.3")
+                     color=style.color("muted_text"))
         a_h.set_xlim(0.0, pipeline.length)
         a_h.set_xlabel("arc length s (m)")
-        a_h.set_ylabel("height above axis (m)", color=VMPC_COLORS["height"])
-        a_rho.set_ylabel("apparent width (px)", color=VMPC_COLORS["rho"])
+        a_h.set_ylabel("height above axis (m)", color=style.color("height"))
+        a_rho.set_ylabel("apparent width (px)", color=style.color("rho"))
         a_h.grid(True, linewidth=0.3)
         a_h.set_title(f"{pipeline.name or 'pipeline'}: height over the pipe and apparent width", fontsize=10)
     h1, l1 = a_h.get_legend_handles_labels()

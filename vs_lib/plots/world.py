@@ -13,16 +13,7 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
-#: Colours used for the world views, defined once.
-COLORS = {
-    "pipe": "#9e9e9e",
-    "pipe_edge": "#4d4d4d",
-    "axis": "#1f4e9c",
-    "ground": "#c8b48a",
-    "inspected": "#2ca02c",
-    "joint": "#7f7f7f",
-    "path": "#d62728",
-}
+from vs_lib.plots import style
 
 #: Spacing of the cross-sections of the 3D tube, m of arc (at least 8 along the pipe).
 TUBE_STEP = 0.5
@@ -89,20 +80,20 @@ def plot_track_top(pipeline, ax=None, path=None):
     R = 0.5 * pipeline.D
     left, right = P[:, :2] + R * n, P[:, :2] - R * n
     outline = np.vstack([left, right[::-1]])
-    ax.fill(outline[:, 0], outline[:, 1], facecolor=COLORS["pipe"], edgecolor=COLORS["pipe_edge"],
+    ax.fill(outline[:, 0], outline[:, 1], facecolor=style.color("pipe"), edgecolor=style.color("pipe_edge"),
             linewidth=0.8, label=f"pipe (D = {pipeline.D:g} m)")
     a, b = pipeline.inspected
     ins = (pipeline.s >= a) & (pipeline.s <= b)
     if not np.all(ins):
-        ax.plot(P[ins, 0], P[ins, 1], color=COLORS["inspected"], linewidth=3.0, alpha=0.6,
+        ax.plot(P[ins, 0], P[ins, 1], color=style.color("inspected"), linewidth=3.0, alpha=0.6,
                 label=f"inspected ({pipeline.inspected_length:g} m)")
-    ax.plot(P[:, 0], P[:, 1], color=COLORS["axis"], linewidth=1.0, linestyle="--", label="axis")
+    ax.plot(P[:, 0], P[:, 1], color=style.color("pipe_axis"), linewidth=1.0, linestyle="--", label="axis")
     # Segment joints and labels.
     J = pipeline.point_at(pipeline.joints)
     nj = np.array([n[min(int(round(s / pipeline.sample_spacing)), len(n) - 1)] for s in pipeline.joints])
     for q, m in zip(J, nj):
         e0, e1 = q[:2] + 1.6 * R * m, q[:2] - 1.6 * R * m
-        ax.plot([e0[0], e1[0]], [e0[1], e1[1]], color=COLORS["joint"], linewidth=1.0)
+        ax.plot([e0[0], e1[0]], [e0[1], e1[1]], color=style.color("joint"), linewidth=1.0)
     mids, labels = _segment_labels(pipeline, "turn")
     off = 2.5 * R + 0.02 * pipeline.length
     spots = []
@@ -119,7 +110,7 @@ def plot_track_top(pipeline, ax=None, path=None):
                 arrowprops=dict(arrowstyle="->", color="black"))
     ax.plot(P[0, 0], P[0, 1], "ko", markersize=4, label="start")
     if path is not None:
-        ax.plot(path[:, 0], path[:, 1], color=COLORS["path"], linewidth=1.2, label="vehicle")
+        ax.plot(path[:, 0], path[:, 1], color=style.color("path"), linewidth=1.2, label="vehicle")
     # Equal scale; a nearly straight track still gets some room across it.
     lo, hi = outline.min(axis=0), outline.max(axis=0)
     centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
@@ -158,19 +149,19 @@ def plot_profile(pipeline, ax=None, path=None):
     R = 0.5 * pipeline.D
     ground = z - R
     bottom = min(ground.min(), 0.0) - 0.5 * pipeline.D
-    ax.fill_between(s, bottom, ground, color=COLORS["ground"], alpha=0.6, linewidth=0, label="terrain")
-    ax.fill_between(s, ground, z + R, color=COLORS["pipe"], linewidth=0, label="pipe")
-    ax.plot(s, z, color=COLORS["axis"], linewidth=1.0, linestyle="--", label="axis")
+    ax.fill_between(s, bottom, ground, color=style.color("ground"), alpha=0.6, linewidth=0, label="terrain")
+    ax.fill_between(s, ground, z + R, color=style.color("pipe"), linewidth=0, label="pipe")
+    ax.plot(s, z, color=style.color("pipe_axis"), linewidth=1.0, linestyle="--", label="axis")
     for sj in pipeline.joints:
-        ax.axvline(sj, color=COLORS["joint"], linewidth=0.6, linestyle=":")
+        ax.axvline(sj, color=style.color("joint"), linewidth=0.6, linestyle=":")
     a, b = pipeline.inspected
     if (a, b) != (0.0, pipeline.length):
-        ax.axvspan(a, b, color=COLORS["inspected"], alpha=0.08, label="inspected")
+        ax.axvspan(a, b, color=style.color("inspected"), alpha=0.08, label="inspected")
     mids, labels = _segment_labels(pipeline, "slope")
     for sm, text in zip(mids, labels):          # segment number and slope, near the bottom edge
         ax.text(sm, 0.03, text, ha="center", va="bottom", fontsize=8, transform=ax.get_xaxis_transform())
     if path is not None:
-        ax.plot(path_arc_length(pipeline, path), path[:, 2], color=COLORS["path"], linewidth=1.2,
+        ax.plot(path_arc_length(pipeline, path), path[:, 2], color=style.color("path"), linewidth=1.2,
                 label="vehicle")
     ax.set_xlim(0.0, pipeline.length)
     ax.set_xlabel("arc length s (m)")
@@ -213,17 +204,17 @@ def plot_track_3d(pipeline, ax=None, path=None):
     phi = np.linspace(0.0, 2 * np.pi, 17)
     ring = (c[:, None, :] + R * np.cos(phi)[None, :, None] * n[:, None, :]
             + R * np.sin(phi)[None, :, None] * b[:, None, :])
-    ax.plot_surface(ring[..., 0], ring[..., 1], ring[..., 2], color=COLORS["pipe"], alpha=0.8,
+    ax.plot_surface(ring[..., 0], ring[..., 1], ring[..., 2], color=style.color("pipe"), alpha=0.8,
                     linewidth=0, shade=True)
     # Terrain strip, flat across the pipe at axis height - D/2.
     w = max(3 * pipeline.D, 0.05 * pipeline.length)
     g = c.copy()
     g[:, 2] -= R
     strip = np.stack([g - w * n, g + w * n], axis=1)
-    ax.plot_surface(strip[..., 0], strip[..., 1], strip[..., 2], color=COLORS["ground"], alpha=0.5, linewidth=0)
-    ax.plot(c[:, 0], c[:, 1], c[:, 2] + R, color=COLORS["axis"], linewidth=0.8, label="pipe top line")
+    ax.plot_surface(strip[..., 0], strip[..., 1], strip[..., 2], color=style.color("ground"), alpha=0.5, linewidth=0)
+    ax.plot(c[:, 0], c[:, 1], c[:, 2] + R, color=style.color("pipe_axis"), linewidth=0.8, label="pipe top line")
     if path is not None:
-        ax.plot(path[:, 0], path[:, 1], path[:, 2], color=COLORS["path"], linewidth=1.2, label="vehicle")
+        ax.plot(path[:, 0], path[:, 1], path[:, 2], color=style.color("path"), linewidth=1.2, label="vehicle")
     pts = [c, strip.reshape(-1, 3)] + ([path] if path is not None else [])
     allp = np.vstack(pts)
     lo, hi = allp.min(axis=0), allp.max(axis=0)

@@ -20,28 +20,25 @@ import os
 import numpy as np
 from matplotlib.figure import Figure
 
-from vs_lib import study
+from vs_lib.plots import style
 from vs_lib.plots.mission import plot_features
 from vs_lib.plots.world import plot_track_3d
 from vs_lib.study.paper import REAL_CASES, SIM_CASES
-
-#: One colour per method label (the paper's legend order), the rest from the default cycle.
-METHOD_COLORS = {
-    "IBVS": "#7f7f7f", "IBVS-MPC": "#bcbd22",
-    "ESKF-VMPC": "#1f77b4", "ESKF-VMPC(0.001)": "#1f77b4", "ESKF-VMPC(0.01)": "#aec7e8",
-    "ESKF-PRE-VMPC": "#d62728", "ESKF-PRE-VMPC(0.001)": "#d62728", "ESKF-PRE-VMPC(0.01)": "#ff9896",
-    "IBVS-MPC [aggressive]": "#8c564b", "ESKF-VMPC(0.001) [aggressive]": "#9467bd",
-}
-_CYCLE = ("#17becf", "#e377c2", "#2ca02c", "#ff7f0e")
+from vs_lib.study.records import aggregate
 
 
 def method_color(label: str, i: int = 0) -> str:
-    """Colour of a method label (a fixed one for the paper's methods, whatever their ESKF tuning tag)."""
-    if label in METHOD_COLORS:
-        return METHOD_COLORS[label]
+    """Colour of a method label (:mod:`vs_lib.plots.style`): fixed for a paper's method, whatever its ESKF tuning.
+
+    The label itself, then its base with the aggressive tag, then the method
+    without its tuning are looked up among :data:`vs_lib.plots.style.METHOD_KEYS`; a
+    label with none of them gets :func:`vs_lib.plots.style.fallback_color` ``(i)``.
+    """
     base, _, tags = label.partition(" [")
-    key = base + (" [aggressive]" if "aggressive" in tags else "")
-    return METHOD_COLORS.get(key, METHOD_COLORS.get(base.split("(")[0], _CYCLE[i % len(_CYCLE)]))
+    for key in (label, base + (" [aggressive]" if "aggressive" in tags else ""), base.split("(")[0]):
+        if key in style.METHOD_KEYS:
+            return style.color(key)
+    return style.fallback_color(i)
 
 
 def plot_rmse_bars(records, cases=None, methods=None, fig=None) -> Figure:
@@ -62,7 +59,7 @@ def plot_rmse_bars(records, cases=None, methods=None, fig=None) -> Figure:
     -------
     matplotlib.figure.Figure
     """
-    agg = study.aggregate(records)
+    agg = aggregate(records)
     if not agg:
         raise ValueError("records is empty: nothing to plot")
     cases = list(cases) if cases is not None else list(dict.fromkeys(c for c, _ in agg))
@@ -139,7 +136,7 @@ def plot_feature_series(traces: dict, case: str = "", fig=None) -> Figure:
                 a.plot(tr.failure_t, yl, marker="X", color=col, markersize=9, markeredgecolor="black",
                        linestyle="none")
     for a, name in ((a_th, "θ - π/2 (rad)"), (a_r, "r")):
-        a.axhline(0.0, color="black", linewidth=0.6)
+        a.axhline(0.0, color=style.color("zero_line"), linewidth=0.6)
         a.set_ylabel(name)
         a.grid(True, linewidth=0.3)
     a_r.set_xlabel("t (s)")
@@ -266,10 +263,10 @@ def plot_mission_events(result, fig=None) -> Figure:
     dg = log.diagnostics
     for a, key, off in ((a_th, "chi_hat_theta", math.pi / 2), (a_r, "chi_hat_r", 0.0)):
         if key in dg:
-            a.plot(log.t, dg[key] - off, color="#1f4e9c", linewidth=0.9, label="estimate (controller)")
+            a.plot(log.t, dg[key] - off, color=style.color("estimate"), linewidth=0.9, label="estimate (controller)")
             a.legend(loc="upper right", fontsize=7, ncol=4)
-    a_h.plot(log.t, log.height, color="#8c564b", label="height above axis (m)")
-    a_h.plot(log.t, log.lateral, color="#17becf", label="lateral offset (m)")
+    a_h.plot(log.t, log.height, color=style.color("height"), label="height above axis (m)")
+    a_h.plot(log.t, log.lateral, color=style.color("lateral"), label="lateral offset (m)")
     a_h.set_ylabel("m")
     a_h.set_xlabel("t (s)")
     a_h.grid(True, linewidth=0.3)
@@ -277,13 +274,13 @@ def plot_mission_events(result, fig=None) -> Figure:
     hold = np.isfinite(log.cmd_v).all(axis=1) if log.cmd_v.ndim == 2 else np.zeros(log.t.size, bool)
     if np.any(hold):
         for a in (a_th, a_r, a_h):
-            a.fill_between(log.t, 0, 1, where=hold, transform=a.get_xaxis_transform(), color="#ffbf00",
+            a.fill_between(log.t, 0, 1, where=hold, transform=a.get_xaxis_transform(), color=style.color("safe_hover"),
                            alpha=0.25, linewidth=0)
-        a_h.plot([], [], color="#ffbf00", alpha=0.5, linewidth=6, label="safe hover (velocity hold)")
+        a_h.plot([], [], color=style.color("safe_hover"), alpha=0.5, linewidth=6, label="safe hover (velocity hold)")
     if not m["success"]:
         for a in (a_th, a_r, a_h):
-            a.axvline(log.t[-1], color="black", linestyle="--", linewidth=1.0)
-        a_h.plot(log.t[-1], log.height[-1], marker="X", color="black", markersize=10, linestyle="none",
+            a.axvline(log.t[-1], color=style.color("failure"), linestyle="--", linewidth=1.0)
+        a_h.plot(log.t[-1], log.height[-1], marker="X", color=style.color("failure"), markersize=10, linestyle="none",
                  label=f"failure: {m['failure_reason']}")
     a_h.legend(loc="best", fontsize=7, ncol=2)
     a_th.set_title(f"{result.controller} on {result.scenario}, seed {result.seed}: "
@@ -318,9 +315,9 @@ def plot_wind_along_track(scenario, height: float | None = None, ax=None):
     else:
         vel = np.array([mean(q) for q in p])
     if ax is None:
-        ax = Figure(figsize=(7.0, 3.0), layout="constrained").subplots()
-    ax.plot(s, np.linalg.norm(vel, axis=1), color="#1f77b4", label="|mean wind| (m/s)")
-    ax.plot(s, vel[:, 1], color="#d62728", linestyle="--", label="y_W component (m/s)")
+        ax = style.new_axes((7.0, 3.0))
+    ax.plot(s, np.linalg.norm(vel, axis=1), color=style.color("wind_speed"), label="|mean wind| (m/s)")
+    ax.plot(s, vel[:, 1], color=style.color("y"), linestyle="--", label="y_W component (m/s)")
     ax.set_xlabel("arc length along the pipe (m)")
     ax.set_ylabel("m/s")
     ax.grid(True, linewidth=0.3)

@@ -52,10 +52,11 @@ from __future__ import annotations
 
 import dataclasses
 
-from vs_lib import study
 from vs_lib.estimation.eskf import TUNING_AUTHORS, TUNING_STEP_SCALED, TUNINGS
 from vs_lib.sensing.sensors import NOISE_ON_STATE, NOISE_ON_STATE_AND_CHI
 from vs_lib.sim import scenarios
+from vs_lib.study.methods import Method
+from vs_lib.study.sweeps import RunSpec, spec
 from vs_lib.world.pipeline import Pipeline
 
 SIM_CASES = ("wind-free", "wind")
@@ -221,7 +222,7 @@ _ESKF_ROWS = ((ESKF_VMPC, "eskf-vmpc"), (ESKF_PRE_VMPC, "eskf-pre-vmpc"))
 
 
 def _eskf_row(name, ctrl, weights, s2, tuning, noise=NOISE_ON_STATE):
-    return study.Method(label(name, s2, tuning, noise), ctrl, weights, s2, noise, tuning)
+    return Method(label(name, s2, tuning, noise), ctrl, weights, s2, noise, tuning)
 
 
 def _other_tunings(config: StudyConfig, name: str) -> list[str]:
@@ -229,26 +230,26 @@ def _other_tunings(config: StudyConfig, name: str) -> list[str]:
     return [t for t in TUNINGS if t != config.tuning and not (name == ESKF_VMPC and t == TUNING_STEP_SCALED)]
 
 
-def methods_for(case: str, config: StudyConfig) -> list[study.Method]:
+def methods_for(case: str, config: StudyConfig) -> list[Method]:
     """The :class:`~vs_lib.study.methods.Method` rows flown in ``case``."""
     tun = config.tuning
     if case in REAL_CASES:
-        out = [study.Method(label(n, tuning=tun), c, "real", eskf_tuning=tun) for n, c in _ESKF_ROWS]
+        out = [Method(label(n, tuning=tun), c, "real", eskf_tuning=tun) for n, c in _ESKF_ROWS]
         if config.extended:
-            out += [study.Method(label(n, tuning=t), c, "real", eskf_tuning=t)
+            out += [Method(label(n, tuning=t), c, "real", eskf_tuning=t)
                     for n, c in _ESKF_ROWS for t in _other_tunings(config, n)]
         return out
     base_noise = NOISE_LEVELS[0] if config.noise_for_all else None
-    out = [study.Method(label(IBVS, base_noise), "ibvs", None, base_noise),
-           study.Method(label(IBVS_MPC, base_noise), "ibvs-mpc", _sim_weights(config.weights, IBVS_MPC, case),
+    out = [Method(label(IBVS, base_noise), "ibvs", None, base_noise),
+           Method(label(IBVS_MPC, base_noise), "ibvs-mpc", _sim_weights(config.weights, IBVS_MPC, case),
                      base_noise)]
     levels = ((0.0,) if config.flies_floors else ()) + NOISE_LEVELS
     for name, ctrl in _ESKF_ROWS:
         w = _sim_weights(config.weights, name, case)
         out += [_eskf_row(name, ctrl, w, s2, tun) for s2 in levels]
     if case == "wind":
-        out.append(study.Method(probe_methods(tun)[0], "ibvs-mpc", "aggressive", base_noise))
-        out.append(study.Method(probe_methods(tun)[1], "eskf-vmpc", "aggressive", NOISE_LEVELS[0],
+        out.append(Method(probe_methods(tun)[0], "ibvs-mpc", "aggressive", base_noise))
+        out.append(Method(probe_methods(tun)[1], "eskf-vmpc", "aggressive", NOISE_LEVELS[0],
                              eskf_tuning=tun))
     if config.extended:
         for name, ctrl in _ESKF_ROWS:
@@ -259,12 +260,12 @@ def methods_for(case: str, config: StudyConfig) -> list[study.Method]:
     return out
 
 
-def is_paper_row(method: study.Method, config: StudyConfig) -> bool:
+def is_paper_row(method: Method, config: StudyConfig) -> bool:
     """True for a row of the paper's experiment: the paper's noise placement and the headline tuning."""
     return method.noise == NOISE_ON_STATE and method.eskf_tuning in (None, config.tuning)
 
 
-def paper_study(config: StudyConfig | None = None) -> list[study.RunSpec]:
+def paper_study(config: StudyConfig | None = None) -> list[RunSpec]:
     """Every run of the study, traces kept for seed 0 of the paper's noisy rows (those in the figures)."""
     config = config or StudyConfig()
     specs = []
@@ -273,5 +274,5 @@ def paper_study(config: StudyConfig | None = None) -> list[study.RunSpec]:
         for m in methods_for(case, config):
             figure_row = is_paper_row(m, config) and m.sigma2 != 0.0
             for seed in range(config.n_seeds):
-                specs.append(study.spec(case, m, seed, sc, keep_trace=seed == 0 and figure_row))
+                specs.append(spec(case, m, seed, sc, keep_trace=seed == 0 and figure_row))
     return specs

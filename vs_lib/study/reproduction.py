@@ -7,8 +7,8 @@ import os
 import platform
 import time
 
-from vs_lib import study
 from vs_lib.estimation.eskf import TUNING_AUTHORS
+from vs_lib.study.figures import save_study_figures
 from vs_lib.study.paper import (
     CHI_NOISE_TAG,
     REAL_CASES,
@@ -17,6 +17,8 @@ from vs_lib.study.paper import (
     is_paper_row,
     paper_study,
 )
+from vs_lib.study.records import markdown_table, save_csv, save_json, save_text
+from vs_lib.study.sweeps import run_sweep
 from vs_lib.study.verdicts import (
     claims,
     claims_markdown,
@@ -92,11 +94,11 @@ def results_markdown(config: StudyConfig, records, cl, specs, figures: list[str]
         "",
         "## Simulation scale (Table II column S; the paper's Fig. 6)",
         "",
-        study.markdown_table(records, cases=SIM_CASES, methods=sim_rows),
+        markdown_table(records, cases=SIM_CASES, methods=sim_rows),
         "",
         "## Small vehicle (Table II column R; the paper's Table IV)",
         "",
-        study.markdown_table(records, cases=REAL_CASES, methods=real_rows),
+        markdown_table(records, cases=REAL_CASES, methods=real_rows),
         "",
         "## The paper's claims, checked",
         "",
@@ -133,10 +135,10 @@ def results_markdown(config: StudyConfig, records, cl, specs, figures: list[str]
                   "the as-printed tuning, so it is not flown twice). The paper's rows are repeated for reference.",
                   ""]
         if extra_sim:
-            parts += [study.markdown_table(records, cases=SIM_CASES,
+            parts += [markdown_table(records, cases=SIM_CASES,
                                         methods=[m for m in sim_rows if "[" in m] + extra_sim), ""]
         if extra_real:
-            parts += [study.markdown_table(records, cases=REAL_CASES, methods=real_rows + extra_real), ""]
+            parts += [markdown_table(records, cases=REAL_CASES, methods=real_rows + extra_real), ""]
     parts += ["## Failed runs", ""]
     if fail:
         parts += ["| case | method | seed | reason | time (s) | off the pipe (s) | max lateral (m) |",
@@ -173,13 +175,13 @@ def reproduce(out_dir="results", config: StudyConfig | None = None, jobs: int | 
     os.makedirs(out_dir, exist_ok=True)
     t0 = time.perf_counter()
     specs = paper_study(config)
-    outputs = study.run_sweep(specs, jobs=jobs, client=client, progress=progress)
+    outputs = run_sweep(specs, jobs=jobs, client=client, progress=progress)
     records = [o.record for o in outputs]
     cl = claims(records, config.tuning)
     figs = []
     if figures:
         keep = [i for i, sp in enumerate(specs) if is_paper_row(sp.method, config) and sp.method.sigma2 != 0.0]
-        figs = figures.save_study_figures(out_dir, [specs[i] for i in keep], [outputs[i] for i in keep])
+        figs = save_study_figures(out_dir, [specs[i] for i in keep], [outputs[i] for i in keep])
     wall = time.perf_counter() - t0
     meta = {"config": dataclasses.asdict(config), "description": config.describe(), "wall_time_s": wall,
             "cpu_count": os.cpu_count(), "n_runs": len(records),
@@ -188,8 +190,8 @@ def reproduce(out_dir="results", config: StudyConfig | None = None, jobs: int | 
             "noise_sensitivity": [dataclasses.asdict(x) for x in noise_sensitivity(records, config.tuning)],
             "pre_to_vmpc": [dataclasses.asdict(x) for x in pre_to_vmpc_ratios(records)]}
     files = [os.path.join(out_dir, f) for f in ("results.json", "results.csv", "results.md")]
-    study.save_json(records, files[0], meta)
-    study.save_csv(records, files[1])
-    study.save_text(files[2], results_markdown(config, records, cl, specs, figs, wall))
+    save_json(records, files[0], meta)
+    save_csv(records, files[1])
+    save_text(files[2], results_markdown(config, records, cl, specs, figs, wall))
     files += [os.path.join(out_dir, f) for f in figs]
     return StudyResult(config=config, records=records, claims=cl, outputs=outputs, files=files, wall_time_s=wall)

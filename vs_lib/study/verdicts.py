@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from vs_lib import study
 from vs_lib.estimation.eskf import TUNINGS
 from vs_lib.sensing.sensors import NOISE_ON_STATE, NOISE_ON_STATE_AND_CHI
 from vs_lib.study.paper import (
@@ -20,6 +19,7 @@ from vs_lib.study.paper import (
     probe_methods,
     real_methods,
 )
+from vs_lib.study.records import aggregate
 
 
 # --------------------------------------------------------------------- claims
@@ -165,7 +165,7 @@ class NoiseSensitivity:
 
 def noise_sensitivity(records, tuning: str = HEADLINE_TUNING, noise: str = NOISE_ON_STATE) -> list[NoiseSensitivity]:
     """Claim (c) in numbers for the ESKF rows of ``tuning`` and ``noise`` placement, per case and metric."""
-    agg = study.aggregate(records)
+    agg = aggregate(records)
     out = []
     for case in SIM_CASES:
         for base in (ESKF_VMPC, ESKF_PRE_VMPC):
@@ -203,7 +203,7 @@ def claims(records, tuning: str = HEADLINE_TUNING) -> list[Claim]:
     Every condition reads the paper's rows: the noise on the state measurement
     and the ESKF tuning ``tuning`` (the rows' labels, :func:`label`).
     """
-    agg = study.aggregate(records)
+    agg = aggregate(records)
     out = []
 
     # (a) lowest RMSE, wind-free and wind, at sigma^2 = 0.001
@@ -338,7 +338,7 @@ class PreToVmpc:
 
 def pre_to_vmpc_ratios(records) -> list[PreToVmpc]:
     """Every (case, tuning, placement, sigma^2) with both ESKF methods flown (probes excluded)."""
-    agg = study.aggregate(records)
+    agg = aggregate(records)
     keys = dict.fromkeys((r["case"], r["eskf_tuning"], r["noise"], r["sigma2"]) for r in records
                          if r["controller"] in ("eskf-vmpc", "eskf-pre-vmpc") and r["case"] in SIM_CASES
                          and r["eskf_tuning"] is not None and r["sigma2"] is not None)

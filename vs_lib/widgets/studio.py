@@ -38,6 +38,7 @@ from vs_lib.controllers.registry import VMPC_NAMES, ControllerSpec, make_control
 from vs_lib.controllers.vmpc_problem import VMPCParams, input_bounds
 from vs_lib.estimation.eskf import ESKFParams
 from vs_lib.model.unified import GRAVITY
+from vs_lib.plots import style
 from vs_lib.plots.control import plot_path_over_pipe
 from vs_lib.plots.prediction import draw_midlines
 from vs_lib.plots.vmpc import plot_inputs, plot_solve_times_over_t
@@ -220,15 +221,15 @@ def mission_figure(config: StudioConfig, result, t_view: float | None = None) ->
     plot_path_over_pipe(sc.pipeline, log, ax=a3d)
     a3d.set_title("path over the pipe", fontsize=9)
     for a, j, off, name in ((a_th, 0, math.pi / 2, "θ - π/2 (rad)"), (a_r, 1, 0.0, "r")):
-        a.plot(log.t, log.chi_true[:, j] - off, color="#2ca02c", linewidth=1.2, label="true")
+        a.plot(log.t, log.chi_true[:, j] - off, color=style.color("truth"), linewidth=1.2, label="true")
         est = log.diagnostics.get("chi_hat_theta" if j == 0 else "chi_hat_r")
         if est is not None:
-            a.plot(log.t, est - off, color="#1f4e9c", linewidth=0.8, label="estimate")
+            a.plot(log.t, est - off, color=style.color("estimate"), linewidth=0.8, label="estimate")
         arrived = log.img_arrived & np.isfinite(log.img_chi).all(axis=1)
-        a.plot(log.t[arrived], log.img_chi[arrived, j] - off, ".", color="#d62728", markersize=2.5,
+        a.plot(log.t[arrived], log.img_chi[arrived, j] - off, ".", color=style.color("detection"), markersize=2.5,
                label="detected")
-        a.axhline(0.0, color="black", linewidth=0.8, linestyle="--", label="reference")
-        a.axvline(log.t[k], color="0.5", linewidth=0.8)
+        a.axhline(0.0, color=style.color("reference"), linewidth=0.8, linestyle="--", label="reference")
+        a.axvline(log.t[k], color=style.color("neutral"), linewidth=0.8)
         a.set_ylabel(name)
         a.grid(True, linewidth=0.3)
     a_th.legend(fontsize=7, ncol=4, loc="upper right")
@@ -336,7 +337,7 @@ def compare_figure(config_a, result_a, config_b, result_b) -> Figure:
     a_th, a_r = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[1, 0])
     a_top = fig.add_subplot(gs[:, 1])
     plot_track_top(config_a.scenario.pipeline, ax=a_top)
-    for lab, cfg, res, col in (("A", config_a, result_a, "#d62728"), ("B", config_b, result_b, "#1f77b4")):
+    for lab, cfg, res, col in (("A", config_a, result_a, style.fallback_color(0)), ("B", config_b, result_b, style.fallback_color(1))):
         log = res.log
         name = f"{lab}: {res.controller}"
         a_th.plot(log.t, log.chi_true[:, 0] - math.pi / 2, color=col, linewidth=1.0, label=name)
@@ -345,7 +346,7 @@ def compare_figure(config_a, result_a, config_b, result_b) -> Figure:
         if not res.metrics["success"]:
             a_top.plot(log.p[-1, 0], log.p[-1, 1], "X", color=col, markersize=9, markeredgecolor="black")
     for a, name in ((a_th, "θ - π/2 (rad)"), (a_r, "r")):
-        a.axhline(0.0, color="black", linewidth=0.6)
+        a.axhline(0.0, color=style.color("zero_line"), linewidth=0.6)
         a.set_ylabel(name)
         a.grid(True, linewidth=0.3)
         a.legend(fontsize=8)
