@@ -1,4 +1,6 @@
-"""Analysis of runs and designs, never drawing: estimate and prediction errors, the stability checks of the VMPC's terminal ingredients (Eq. 25-31).
+"""Analysis of runs and designs, never drawing: estimate errors and the stability checks of the VMPC.
+
+The stability checks test the terminal ingredients of the paper's Eq. 25-31 on samples and along runs.
 """
 
 from __future__ import annotations

@@ -23,6 +23,11 @@ AGGRESSIVE = (0.2, 1.0)
 CONSERVATIVE = (0.3, 0.3)
 
 
+#: Table II(a): the weights of the velocity errors in Phi, (phi_vh, phi_vz); with (phi_theta, phi_r) of
+#: Table III they make the whole ``Phi = diag(phi_theta, phi_r, phi_vh, phi_vz)``.
+PHI_V = (0.01, 1.0)
+
+
 #: Table II(b), column R: the whole Phi of the small-vehicle experiments.
 PAPER_REAL_PHI = (0.3, 0.1, 0.01, 0.1)
 
@@ -71,7 +76,7 @@ class VMPCParams:
         with ``"paper"``.
     """
 
-    phi: tuple = (0.2, 1.0, 0.01, 1.0)
+    phi: tuple = (*AGGRESSIVE, *PHI_V)
     phi_N: tuple | None = None
     psi: tuple = (0.05, 0.05, 0.01)
     psi_c: float = 1e-3
@@ -120,8 +125,12 @@ class VMPCParams:
         table = {"aggressive": AGGRESSIVE, "conservative": CONSERVATIVE}
         if setting not in table:
             raise ValueError(f"setting must be 'aggressive' or 'conservative', got {setting!r}")
-        th, r = table[setting]
-        return cls(phi=(th, r, 0.01, 1.0), **kw)
+        return cls.with_phi(*table[setting], **kw)
+
+    @classmethod
+    def with_phi(cls, phi_theta: float, phi_r: float, **kw) -> "VMPCParams":
+        """``Phi = diag(phi_theta, phi_r, phi_vh, phi_vz)`` with the velocity weights :data:`PHI_V` of Table II."""
+        return cls(phi=(phi_theta, phi_r, *PHI_V), **kw)
 
     @classmethod
     def paper_real(cls, **kw) -> "VMPCParams":

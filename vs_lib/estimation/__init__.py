@@ -1,4 +1,7 @@
-"""Estimation: the ESKF of Eq. 12-17 (a pure step and a stateful filter, with the feature predictor) and the feature estimator the controllers ride on.
+"""Estimation: the extended-state Kalman filter and the feature estimator the controllers ride on.
+
+The ESKF of the paper's Eq. 12-17 is a pure step (:func:`eskf_step`) under a stateful filter
+(:class:`ESKF`), with the feature predictor between frames (:class:`FeaturePredictor`).
 """
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
-"""The model layer: the generated unified model (Eq. 5-10), its backends, the state's index names, geometry, the camera and the line feature.
+"""The model layer: the generated unified model, its backends, the state's index names, geometry, the camera and the line feature.
 
-Nothing here imports any other part of vs_lib except :mod:`vs_lib.validation`.
+These are the paper's Eq. 5-10 (line feature, depth from width, interaction matrix, twist map,
+unified model). Nothing here imports any other part of vs_lib except :mod:`vs_lib.validation`.
 """
 
 from __future__ import annotations

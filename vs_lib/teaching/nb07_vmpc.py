@@ -17,7 +17,7 @@ import numpy as np
 from vs_lib import sim
 from vs_lib.controllers.vmpc import VMPCController
 from vs_lib.controllers.vmpc_cost import vmpc_residuals
-from vs_lib.controllers.vmpc_problem import VMPCParams
+from vs_lib.controllers.vmpc_problem import PHI_V, VMPCParams
 from vs_lib.model import state as S
 from vs_lib.sim import scenarios
 from vs_lib.teaching.exercises import Exercise, Wrong, _build, _compare, _pair, _rng, register
@@ -83,7 +83,7 @@ PHI_WIND_SPEC = {"rmse_r": 0.016, "rmse_theta": 0.005, "from_s": 4.0}
 def _check_phi_wind(phi):
 
     ph = _pair(phi, "(phi_theta, phi_r)")
-    params = _build(VMPCParams, phi=(*ph, 0.01, 1.0))
+    params = _build(VMPCParams, phi=(*ph, *PHI_V))
     sc = scenarios.paper_sim(wind=True, pipeline=Pipeline.straight(12.0, 1.5), start_lateral=0.3, t_max=12.0,
                              metrics_start_s=PHI_WIND_SPEC["from_s"])
     m = sim.run(sc, VMPCController(True, params), seed=0).metrics

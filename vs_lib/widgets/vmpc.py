@@ -78,7 +78,7 @@ class VmpcPanel(Panel):
 
     A run is ``sim.run(scenarios.paper_sim(wind=..., t_max=t_max,
     pipeline=Pipeline.straight(15.0, 1.5), start_lateral=0.3),
-    make_controller(ControllerSpec(name, vmpc=VMPCParams(phi=(phi_theta, phi_r, 0.01, 1.0),
+    make_controller(ControllerSpec(name, vmpc=VMPCParams.with_phi(phi_theta, phi_r,
     psi=psi_scale * (0.05, 0.05, 0.01), ocp=OcpOptions(N=N, tp=tp)))), seed=0)``:
     a straight pipe with a 0.3 m sideways start offset, so that ``r`` starts
     away from 0 and the weights show in how it is brought back. The figure
