@@ -111,7 +111,7 @@ def test_failed_runs_are_reported_never_dropped(short):
     assert not any(r["success"] for r in recs)
     assert recs[0]["failure_reason"] in ("crash (below ground)", "crash (below pipe top)", "left the pipe", "off the pipe",
                                          "pipe lost"), recs[0]
-    assert recs[1]["failure_reason"].startswith("error: RuntimeError: controller bug on purpose")
+    assert recs[1]["failure_reason"] == "controller error: RuntimeError: controller bug on purpose"
     assert recs[2]["failure_reason"] == "time out"
     table = study.markdown_table(recs)
     assert table.count("--") >= 6 and "0/1" in table

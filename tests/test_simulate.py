@@ -10,7 +10,7 @@ import pytest
 from vs_lib import sim, world
 from vs_lib.sensing.sensors import CameraSensorParams, StateSensorParams
 from vs_lib.sim import scenarios
-from vs_lib.vehicle.commands import CtbrCommand
+from vs_lib.vehicle.commands import CtbrCommand, VelocityCommand
 from vs_lib.world.pipeline import Pipeline, Segment
 
 
@@ -127,3 +127,81 @@ def test_start_height_gives_the_desired_width():
     sc = scenarios.paper_sim()
     log = sim.run(sc.replace(t_max=0.05), "hover", seed=0).log
     assert log.rho_true[0] == pytest.approx(sc.rho_d, rel=1e-6)
+
+
+# ---------------------------------------------------------------- a run never loses its log
+class _RaisesAt:
+    """A controller with a bug: it raises from ``where`` ("reset", "update" or "diagnostics") after ``t_bug`` s."""
+
+    name = "buggy"
+
+    def __init__(self, where: str, t_bug: float = 0.5, result=None):
+        self.where, self.t_bug, self.result, self._t = where, t_bug, result, 0.0
+
+    def reset(self, scenario):
+        if self.where == "reset":
+            raise KeyError("no such gain")
+
+    def update(self, t, meas, image):
+        self._t = t
+        if self.where == "update" and t > self.t_bug:
+            raise RuntimeError("student's bug")
+        if self.where == "wrong type" and t > self.t_bug:
+            return self.result
+        return VelocityCommand(v=np.zeros(3), yaw_rate=0.0)
+
+    def diagnostics(self):
+        if self.where == "diagnostics" and self._t > self.t_bug:
+            raise ZeroDivisionError("in diagnostics")
+        return {"x": 1.0}
+
+
+@pytest.mark.parametrize("where,reason", [
+    ("update", "controller error: RuntimeError: student's bug"),
+    ("diagnostics", "controller error: ZeroDivisionError: in diagnostics"),
+    ("wrong type", "controller error: TypeError: controller 'buggy' returned str, expected CtbrCommand or "
+                   "VelocityCommand"),
+])
+def test_a_controller_that_raises_ends_the_run_with_its_log(where, reason):
+    sc = scenarios.paper_sim(pipeline=Pipeline.straight(10.0, 1.5), t_max=3.0)
+    res = sim.run(sc, _RaisesAt(where, result="not a command"), seed=0)
+    assert not res.metrics["success"]
+    assert res.metrics["failure_reason"] == reason
+    # the log runs up to the tick of the bug and is finite before it
+    assert res.log.t[-1] == pytest.approx(0.51, abs=1e-9)
+    assert len(res.log.t) == 52 and np.isfinite(res.log.p).all()
+    assert np.isfinite(res.log.cmd_c[:-1]).all()
+
+
+def test_a_controller_that_raises_in_reset_gets_a_named_failure_at_t0():
+    res = sim.run(scenarios.paper_sim(pipeline=Pipeline.straight(10.0, 1.5)), _RaisesAt("reset"), seed=0)
+    assert res.metrics["failure_reason"] == "controller error: KeyError: 'no such gain'"
+    assert len(res.log.t) == 1 and res.log.t[0] == 0.0 and np.isfinite(res.log.p[0]).all()
+
+
+class _NaNAfter:
+    """A plant (through the seam) whose state turns NaN after ``t_nan`` s."""
+
+    def __init__(self, vehicle, physics_hz, t_nan=1.0):
+        from vs_lib.vehicle import Quadrotor
+        self._q = Quadrotor(vehicle, physics_hz=physics_hz)
+        self._steps_left = int(round(t_nan * physics_hz))
+
+    def __getattr__(self, name):
+        return getattr(self._q, name)
+
+    @property
+    def p(self):
+        return self._q.p if self._steps_left > 0 else np.full(3, np.nan)
+
+    def step(self, c_cmd, omega_cmd, wind_W=(0.0, 0.0, 0.0)):
+        self._steps_left -= 1
+        self._q.step(c_cmd, omega_cmd, wind_W)
+
+
+def test_a_non_finite_plant_state_ends_the_run_with_its_log():
+    sc = scenarios.paper_sim(pipeline=Pipeline.straight(10.0, 1.5), t_max=3.0)
+    res = sim.run(sc, "ibvs", seed=0, plant=_NaNAfter)
+    assert res.metrics["failure_reason"] == "non-finite state"
+    assert res.log.t[-1] == pytest.approx(1.0, abs=1e-9)
+    assert np.isfinite(res.log.p[:-1]).all() and np.isnan(res.log.p[-1]).all()

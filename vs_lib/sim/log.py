@@ -18,7 +18,14 @@ CRASH, LOST, LEFT_PIPE, TIMEOUT, BAD_COMMAND = ("crash", "pipe lost", "left the 
                                                 "non-finite command")
 
 
-FAILURE_REASONS = (CRASH, LOST, LEFT_PIPE, OFF_PIPE, TIMEOUT, BAD_COMMAND)
+#: A controller raised (in ``reset``, ``update`` or ``diagnostics``) or returned something that is not a
+#: command: the run ends there with its log, as ``"controller error: <type>: <message>"``.
+CONTROLLER_ERROR = "controller error"
+
+#: The plant's state stopped being finite (or its arithmetic failed): the run ends there with its log.
+NON_FINITE_STATE = "non-finite state"
+
+FAILURE_REASONS = (CRASH, LOST, LEFT_PIPE, OFF_PIPE, TIMEOUT, BAD_COMMAND, CONTROLLER_ERROR, NON_FINITE_STATE)
 
 
 @dataclasses.dataclass

@@ -44,9 +44,11 @@ from vs_lib.sim.completion import OFF_PIPE, OffPipeClock
 from vs_lib.sim.log import (
     _STATUS_CODE,
     BAD_COMMAND,
+    CONTROLLER_ERROR,
     CRASH,
     LEFT_PIPE,
     LOST,
+    NON_FINITE_STATE,
     TIMEOUT,
     Log,
     Result,
@@ -77,6 +79,11 @@ def _resolve_plant(plant, scenario):
         raise ValueError(f"plant factory returned a {type(built).__name__} without {', '.join(missing)} "
                          f"(see vs_lib.vehicle.Plant)")
     return built
+
+
+def _controller_error(exc: Exception) -> str:
+    """The failure reason of a controller that raised: ``"controller error: <type>: <message>"``."""
+    return f"{CONTROLLER_ERROR}: {type(exc).__name__}: {exc}"
 
 
 def _wrap(a: float) -> float:
@@ -143,9 +150,13 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
     state_sensor.reset(rng_state)
     cam_sensor = CameraSensor(camera_params, sc.camera, pipe.D)
     cam_sensor.reset(rng_cam)
-    if hasattr(ctrl, "seed"):
-        ctrl.seed(rng_ctrl)
-    ctrl.reset(sc)
+    setup_failure = None
+    try:
+        if hasattr(ctrl, "seed"):
+            ctrl.seed(rng_ctrl)
+        ctrl.reset(sc)
+    except Exception as exc:   # a controller's bug ends the run with a named reason, never the caller
+        setup_failure = _controller_error(exc)
 
     a_all, b_all = pipe.pieces()
     s_pieces = np.concatenate([[0.0], np.cumsum(np.linalg.norm(b_all - a_all, axis=1))])[:-1]
@@ -204,12 +215,19 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
         if progress is not None and k % ticks_per_report == 0:
             progress(t, sc.t_max)
         p, v, R, omega, psi = quad.p, quad.v, quad.R, quad.omega, quad.psi
-        s, q_axis, tangent, _dist = pipe.nearest(p, s_hint)
-        s_hint = s
-        view = view_at(p, R, s)
         # ---- log the truth
         log.t[k] = t
         log.p[k], log.v[k], log.psi[k], log.omega[k] = p, v, psi, omega
+        if setup_failure is not None:
+            failure = setup_failure
+            break
+        if not (np.isfinite(p).all() and np.isfinite(v).all() and np.isfinite(omega).all()
+                and np.isfinite(R).all()):
+            failure = NON_FINITE_STATE
+            break
+        s, q_axis, tangent, _dist = pipe.nearest(p, s_hint)
+        s_hint = s
+        view = view_at(p, R, s)
         log.view_status[k] = _STATUS_CODE[view.status]
         if view.status == FULL:
             log.chi_true[k] = view.chi
@@ -254,22 +272,26 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
             log.img_arrived[k] = True
             log.img_chi[k] = img.chi
             log.img_reliable[k] = img.reliable
-        cmd = ctrl.update(t, meas, img)
+        try:
+            cmd = ctrl.update(t, meas, img)
+            if not isinstance(cmd, (VelocityCommand, CtbrCommand)):
+                raise TypeError(f"controller {ctrl_name!r} returned {type(cmd).__name__}, "
+                                "expected CtbrCommand or VelocityCommand")
+            dg = ctrl.diagnostics() if hasattr(ctrl, "diagnostics") else None
+        except Exception as exc:   # a controller's bug (a student's own too) ends the run, never its log
+            failure = _controller_error(exc)
+            break
         if isinstance(cmd, VelocityCommand):
             if not cmd.is_finite():
                 failure = BAD_COMMAND
                 break
             log.cmd_v[k], log.cmd_yaw_rate[k] = cmd.v, cmd.yaw_rate
-        elif isinstance(cmd, CtbrCommand):
+        else:
             if not cmd.is_finite():
                 failure = BAD_COMMAND
                 break
             c_cmd, w_cmd = cmd.c, cmd.omega
-        else:
-            raise TypeError(f"controller {ctrl_name!r} returned {type(cmd).__name__}, "
-                            "expected CtbrCommand or VelocityCommand")
-        if hasattr(ctrl, "diagnostics"):
-            dg = ctrl.diagnostics()
+        if dg is not None:
             if diag_keys is None:
                 diag_keys = list(dg)
                 log.diagnostics = {key: np.full(n_ticks, np.nan) for key in diag_keys}
@@ -277,22 +299,26 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
                 log.diagnostics[key][k] = dg.get(key, np.nan)
         # ---- physics until the next tick
         vel_cmd = cmd if isinstance(cmd, VelocityCommand) else None
-        for i_sub in range(n_sub):
-            tp = phys_step * dt_phys
-            if vel_cmd is not None and phys_step % n_ap == 0:
-                qp, qv, qR, qw = quad.state_floats()
-                c_cmd, w_cmd = autopilot.command(vel_cmd.v, vel_cmd.yaw_rate, p=qp, v=qv, R=np.array(qR),
-                                                 omega=qw, dt=n_ap * dt_phys)
-            if i_sub > 0 and tp >= next_capture - 1e-9:
-                pp, RR = quad.p, quad.R
-                ev = cam_sensor.capture(tp, camera_view(tp, pp, RR, s))
-                frames_t.append(tp)
-                frames_ev.append(ev)
-                next_capture += cam_period
-            w = wind.velocity(tp, quad.p)
-            log.wind[k] = w
-            quad.step(c_cmd, w_cmd, w)
-            phys_step += 1
+        try:
+            for i_sub in range(n_sub):
+                tp = phys_step * dt_phys
+                if vel_cmd is not None and phys_step % n_ap == 0:
+                    qp, qv, qR, qw = quad.state_floats()
+                    c_cmd, w_cmd = autopilot.command(vel_cmd.v, vel_cmd.yaw_rate, p=qp, v=qv, R=np.array(qR),
+                                                     omega=qw, dt=n_ap * dt_phys)
+                if i_sub > 0 and tp >= next_capture - 1e-9:
+                    pp, RR = quad.p, quad.R
+                    ev = cam_sensor.capture(tp, camera_view(tp, pp, RR, s))
+                    frames_t.append(tp)
+                    frames_ev.append(ev)
+                    next_capture += cam_period
+                w = wind.velocity(tp, quad.p)
+                log.wind[k] = w
+                quad.step(c_cmd, w_cmd, w)
+                phys_step += 1
+        except ArithmeticError as exc:   # an overflow in the plant, the wind or the autopilot
+            failure = f"{NON_FINITE_STATE} ({type(exc).__name__}: {exc})"
+            break
         log.cmd_c[k], log.cmd_omega[k] = c_cmd, w_cmd
     wall = time.perf_counter() - wall0
     if progress is not None:
