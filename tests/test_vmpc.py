@@ -113,7 +113,7 @@ def test_eskf_pre_vmpc_completes_a_straight_pipe(scenario):
     (dict(phi=(0.2, -1.0, 0.01, 1.0)), "phi must be finite and >= 0"),
     (dict(phi=(0.2, 1.0)), "phi must be 4 diagonal weights"),
     (dict(psi=(0.05, 0.05)), "psi must be 3 diagonal weights"),
-    (dict(w_max=(1.0, 0.0, 1.0)), "w_max must be three rate bounds > 0"),
+    (dict(w_max=(1.0, 0.0, 1.0)), r"w_max\[1\] must be a finite number in \(0, inf\) rad/s"),
     (dict(c_min_g=1.2), "thrust bounds"),
     (dict(max_hold_s=0.0), r"VMPCParams.max_hold_s must be a finite number in \(0, inf\) s, got 0.0"),
     (dict(max_predict_s=-1.0), r"VMPCParams.max_predict_s must be a finite number in \(0, inf\) s, got -1.0"),

@@ -98,6 +98,8 @@ class OcpOptions:
             raise ValueError(f"OcpOptions.hpipm_mode must be one of {HPIPM_MODES}, got {self.hpipm_mode!r}")
         if int(self.rti_iterations) != self.rti_iterations or self.rti_iterations < 1:
             raise ValueError(f"OcpOptions.rti_iterations must be a whole number >= 1, got {self.rti_iterations}")
+        check.positive("OcpOptions", "ipopt_tol", self.ipopt_tol)
+        check.integer("OcpOptions", "ipopt_max_iter", self.ipopt_max_iter, low=1)
 
 
 @dataclasses.dataclass

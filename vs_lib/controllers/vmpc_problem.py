@@ -98,9 +98,7 @@ class VMPCParams:
             check.diagonal(C, "phi_N", self.phi_N, 4, what="diagonal weights")
         check.diagonal(C, "psi", self.psi, 3, what="diagonal weights")
         check.nonnegative(C, "psi_c", self.psi_c)
-        w = np.asarray(self.w_max, float)
-        if w.shape != (3,) or np.any(w <= 0):
-            raise ValueError(f"VMPCParams.w_max must be three rate bounds > 0 rad/s, got {self.w_max}")
+        check.vector(C, "w_max", self.w_max, 3, low=0.0, low_open=True, unit="rad/s")
         if not (0 <= self.c_min_g < 1 < self.c_max_g):
             raise ValueError(f"VMPCParams thrust bounds must satisfy 0 <= c_min_g < 1 < c_max_g, "
                              f"got {self.c_min_g}, {self.c_max_g}")

@@ -36,6 +36,7 @@ import time
 
 import numpy as np
 
+from vs_lib import validation as check
 from vs_lib.controllers.protocol import check_controller
 from vs_lib.controllers.registry import ControllerSpec, make_controller
 from vs_lib.sensing.sensors import CameraSensor, StateSensor
@@ -129,6 +130,7 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
     """
     if progress is not None and not callable(progress):
         raise ValueError(f"progress must be None or a callable progress(t, t_max), got {type(progress).__name__}")
+    seed = check.integer("", "seed", seed, low=0)
     ctrl = _resolve_controller(controller)
     ctrl_name = controller if isinstance(controller, str) else getattr(ctrl, "name", type(ctrl).__name__)
     seq = np.random.SeedSequence(int(seed))

@@ -94,6 +94,10 @@ class StudioConfig:
             raise ValueError(f"StudioConfig.method must be one of {METHODS}, got {self.method!r}")
         if not (isinstance(self.seed, (int, np.integer)) and self.seed >= 0):
             raise ValueError(f"StudioConfig.seed must be an integer >= 0, got {self.seed!r}")
+        for field, cls in (("scenario", scenarios.Scenario), ("vmpc", VMPCParams), ("eskf", ESKFParams)):
+            if not isinstance(getattr(self, field), cls):
+                raise ValueError(f"StudioConfig.{field} must be a {cls.__name__}, "
+                                 f"got {type(getattr(self, field)).__name__}")
 
     def controller_spec(self) -> ControllerSpec:
         """The :class:`~vs_lib.controllers.ControllerSpec` of :attr:`method` with these parameters."""
