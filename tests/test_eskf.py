@@ -153,7 +153,7 @@ def test_bad_input_is_rejected():
         eskf.ESKFParams(q=(1e-4, -1e-4, 1e-4, 1e-4, 1e-4))
     with pytest.raises(ValueError, match="R1 must be >= R0"):
         eskf.ESKFParams(R1=(0.001,) * 5)
-    with pytest.raises(ValueError, match="R \\(5, 5\\)"):
+    with pytest.raises(ValueError, match=r"eskf_step\.R must be a symmetric matrix of shape \(5, 5\), got shape \(4, 4\)"):
         eskf.eskf_step(np.zeros(10), np.eye(10), np.zeros(5), np.zeros(4), np.eye(10), np.zeros((10, 4)),
                        np.zeros(10), np.eye(4), np.zeros((10, 10)), np.zeros((10, 10)), 0.1)
     with pytest.raises(ValueError, match="S_k must be symmetric"):

@@ -94,10 +94,33 @@ def eskf_step(x_hat, P, y, u, A, B, c, R, Q1, Q2, alpha, variant: str = "paper")
     x_hat_next : ndarray (10,)
     P_next : ndarray (10, 10)
     K : ndarray (10, 5)
+
+    Raises
+    ------
+    ValueError
+        Naming the argument, what it must be and what it was: a wrong shape, a
+        non-finite entry, ``P`` not symmetric positive semi-definite, ``R``
+        not symmetric positive definite, ``alpha`` not a finite number >= 0,
+        an unknown ``variant``. (The stateful :class:`ESKF` checks its
+        parameters once and steps with the unchecked core.)
     """
-    if np.shape(R) != (NY, NY) or np.shape(P) != (NX_BAR, NX_BAR) or np.shape(x_hat) != (NX_BAR,):
-        raise ValueError(f"eskf_step: shapes must be x_hat (10,), P (10, 10), R (5, 5); got "
-                         f"{np.shape(x_hat)}, {np.shape(P)}, {np.shape(R)}")
+    f = "eskf_step"
+    x_hat = check.finite_array(f, "x_hat", x_hat, (NX_BAR,))
+    P = check.psd_matrix(f, "P", P, NX_BAR)
+    y = check.finite_array(f, "y", y, (NY,))
+    u = check.finite_array(f, "u", u, (4,))
+    A = check.finite_array(f, "A", A, (NX_BAR, NX_BAR))
+    B = check.finite_array(f, "B", B, (NX_BAR, 4))
+    c = check.finite_array(f, "c", c, (NX_BAR,))
+    R = check.psd_matrix(f, "R", R, NY, definite=True)
+    Q1 = check.psd_matrix(f, "Q1", Q1, NX_BAR)
+    Q2 = check.psd_matrix(f, "Q2", Q2, NX_BAR)
+    alpha = check.nonnegative(f, "alpha", alpha)
+    return _eskf_step(x_hat, P, y, u, A, B, c, R, Q1, Q2, alpha, variant)
+
+
+def _eskf_step(x_hat, P, y, u, A, B, c, R, Q1, Q2, alpha, variant: str = "paper"):
+    """:func:`eskf_step` without the argument checks (the stateful filter's hot path)."""
     C = C_BAR
     PCt = P @ C.T
     S = C @ PCt + R / (1.0 + alpha)
@@ -385,6 +408,6 @@ class ESKF:
         G = np.linalg.solve(C_BAR @ Pi @ C_BAR.T + R, C_BAR @ Pi).T
         self.x_filt = self.x_hat + G @ self.innovation
         self.P_filt = Pi - G @ C_BAR @ Pi
-        self.x_hat, self.P, self.K = eskf_step(self.x_hat, self.P, y, np.asarray(u, float), A, B, c, R,
+        self.x_hat, self.P, self.K = _eskf_step(self.x_hat, self.P, y, np.asarray(u, float), A, B, c, R,
                                                self.Q1, self.Q2, self.alpha, self.params.variant)
         return self.x_hat
