@@ -22,7 +22,7 @@ from vs_lib.plots.control import plot_commands
 from vs_lib.plots.mission import plot_features
 from vs_lib.sim import scenarios
 from vs_lib.widgets.base import mission_rows, png_output, table_output
-from vs_lib.widgets.panel import Control, Panel
+from vs_lib.widgets.panel import Control, Panel, flight_time
 
 #: Controllers of the dropdown.
 CONTROLLERS = ("ibvs", "ibvs-mpc")
@@ -136,8 +136,7 @@ class BaselinePanel(Panel):
     control_width = "18em"
 
     def __init__(self, t_max: float = 20.0, pipeline=None, run: bool = True):
-        if not (isinstance(t_max, (int, float)) and math.isfinite(t_max) and t_max > 0):
-            raise ValueError(f"t_max must be a simulated time > 0 s, got {t_max!r}")
+        t_max = flight_time(t_max)
         self.t_max = float(t_max)
         self.pipeline = pipeline
         self.scenario = None

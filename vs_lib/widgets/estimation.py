@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import html
-import math
 
 from matplotlib.figure import Figure
 
@@ -23,7 +22,7 @@ from vs_lib.plots.estimation import plot_disturbance, plot_estimate
 from vs_lib.sensing.sensors import NOISE_ON_STATE, NOISE_PLACEMENTS
 from vs_lib.sim import scenarios
 from vs_lib.widgets.base import png_output
-from vs_lib.widgets.panel import Control, Panel
+from vs_lib.widgets.panel import Control, Panel, flight_time
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,8 +145,7 @@ class EskfPanel(Panel):
     control_width = "18em"
 
     def __init__(self, t_max: float = 15.0, run: bool = True):
-        if not (isinstance(t_max, (int, float)) and math.isfinite(t_max) and t_max > 0):
-            raise ValueError(f"t_max must be a simulated time > 0 s, got {t_max!r}")
+        t_max = flight_time(t_max)
         self.t_max = float(t_max)
         self.scenario = None
         self.rmse = None

@@ -23,6 +23,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import functools
+import math
 import re
 from collections.abc import Callable, Mapping, Sequence
 from typing import ClassVar
@@ -32,6 +33,13 @@ import ipywidgets as ipw
 from vs_lib.widgets.base import show_error
 
 _PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$")
+
+
+def flight_time(t_max) -> float:
+    """A panel's simulated flight time ``t_max`` (s) as a float; ValueError unless a finite number > 0."""
+    if not (isinstance(t_max, (int, float)) and math.isfinite(t_max) and t_max > 0):
+        raise ValueError(f"t_max must be a simulated time > 0 s, got {t_max!r}")
+    return float(t_max)
 
 
 def get_path(obj, path: str):

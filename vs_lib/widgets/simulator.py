@@ -15,7 +15,7 @@ from vs_lib.plots.mission import plot_features
 from vs_lib.plots.world import plot_track_top
 from vs_lib.sim import scenarios
 from vs_lib.widgets.base import mission_rows, png_output, table_output
-from vs_lib.widgets.panel import Control, Panel
+from vs_lib.widgets.panel import Control, Panel, flight_time
 
 #: Variance of the wind's fluctuation along y_W, (m/s)^2: the paper's wind case (Sec. V-B).
 PANEL_WIND_VARIANCE = 0.04
@@ -129,8 +129,7 @@ class SimulatorPanel(Panel):
             base = scenarios.paper_sim()
         if not isinstance(base, scenarios.Scenario):
             raise ValueError(f"base must be a vs_lib.sim.scenarios.Scenario or None, got {type(base).__name__}")
-        if not (isinstance(t_max, (int, float)) and math.isfinite(t_max) and t_max > 0):
-            raise ValueError(f"t_max must be a simulated time > 0 s, got {t_max!r}")
+        t_max = flight_time(t_max)
         self.base = base
         self.t_max = float(t_max)
         self.button = ipw.Button(description="Run", button_style="primary", icon="play",

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import html
-import math
 
 from matplotlib.figure import Figure
 
@@ -22,7 +21,7 @@ from vs_lib.plots.mission import plot_features
 from vs_lib.plots.vmpc import plot_inputs, plot_solve_times_over_t
 from vs_lib.sim import scenarios
 from vs_lib.widgets.base import mission_rows, png_output, table_output
-from vs_lib.widgets.panel import Control, Panel
+from vs_lib.widgets.panel import Control, Panel, flight_time
 from vs_lib.world.pipeline import Pipeline
 
 #: Sideways start offset of every run, m: a visible initial error in ``r`` to correct.
@@ -130,8 +129,7 @@ class VmpcPanel(Panel):
     control_width = "18em"
 
     def __init__(self, t_max: float = 10.0, run: bool = True):
-        if not (isinstance(t_max, (int, float)) and math.isfinite(t_max) and t_max > 0):
-            raise ValueError(f"t_max must be a simulated time > 0 s, got {t_max!r}")
+        t_max = flight_time(t_max)
         self.t_max = float(t_max)
         self.scenario = None
         self.controller = None
