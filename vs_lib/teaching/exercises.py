@@ -35,20 +35,60 @@ vs_lib/teaching/nb07_vmpc.py and vs_lib/teaching/nb08_terrain.py. The
 package vs_lib/teaching/__init__.py imports them all, in the notebooks'
 order, so importing this module (which imports its package first) finds
 every exercise registered.
+
+Every answer is checked in a sandbox (vs_lib/teaching/sandbox.py): a child
+process forked from the notebook's kernel runs the check and sends the
+:class:`Feedback` back, so nothing the answer does reaches the notebook. An
+endless loop is stopped at the time limit (:data:`DEFAULT_TIME_LIMIT`, 60 s,
+or the exercise's own ``time_limit``: the two checks that fly the VMPC, 14
+to 20 s of computation here, get :data:`FLIGHT_TIME_LIMIT`, 180 s;
+``check(..., time_limit=...)`` overrides both); an allocation beyond
+:data:`DEFAULT_MEMORY_LIMIT` (4 GiB more than the kernel already maps, where
+the OS offers ``RLIMIT_AS``) fails with a memory error; ``sys.exit``,
+``KeyboardInterrupt``, ``os._exit`` or a crash of the interpreter become a
+failed :class:`Feedback` naming the exception, exit code or signal, and a
+Ctrl-C in the notebook kills the child and interrupts the cell as usual. A
+monkeypatch of the library dies with the child, and the helpers compute
+every reference value before they call the student's function (see
+:func:`_compare`), so patching the reference cannot make an answer pass.
+Where there is no fork (Windows) the check runs in-process, without limits,
+and a warning says so. The instructor check runs the references through the
+same sandbox, so it also proves that each check finishes within its time
+limit on the machine at hand.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import os
-from typing import Any, Callable
+import warnings
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
+
+from vs_lib.teaching import sandbox as _sandbox
 
 NOT_ATTEMPTED, PASSED, FAILED = "not attempted", "passed", "failed"
 
 #: Environment variable that turns on instructor mode.
 INSTRUCTOR_ENV = "VS_INSTRUCTOR"
+
+#: Seconds a check may take in the sandbox unless the exercise or the call says otherwise. A check of a
+#: function takes well under 0.1 s and the IBVS flight of ``ibvs-gain`` 2-4 s; the margin covers a slow or
+#: busy laptop and an answer that is merely slow.
+DEFAULT_TIME_LIMIT = 60.0
+
+#: Seconds for the checks that fly the VMPC in a closed loop: ``tune-phi-wind`` takes 13-16 s and
+#: ``terrain-gains`` 18-20 s on an idle 2 GHz server core, for right and wrong answers alike, and up to 37 s on
+#: the same machine under load (``ibvs-gain``, 2-4 s, keeps the default). Their answers are numbers, not
+#: code, so the long limit cannot let a student's endless loop hang the notebook.
+FLIGHT_TIME_LIMIT = 180.0
+
+#: Bytes of address space a check may map beyond what the notebook's kernel already maps (``RLIMIT_AS``,
+#: where the OS offers it). The checks themselves need under 100 MiB.
+DEFAULT_MEMORY_LIMIT = 4 * 2 ** 30
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,6 +129,8 @@ class Exercise:
         with the feedback when the answer is wrong.
     reference : callable
         ``reference() -> answer``: a solution that passes.
+    time_limit : float or None
+        Seconds the check may take in the sandbox; None for :data:`DEFAULT_TIME_LIMIT`.
     """
 
     key: str
@@ -98,6 +140,7 @@ class Exercise:
     hint: str
     check: Callable[[Any], str]
     reference: Callable[[], Any]
+    time_limit: float | None = None
 
 
 class Wrong(Exception):
@@ -132,25 +175,112 @@ def answer(key: str, student):
     return get(key).reference() if instructor_mode() else student
 
 
-def check(key: str, student) -> Feedback:
-    """Check an answer; never raises for a wrong, unfinished or crashing answer."""
-    ex = get(key)
-    if student is None or student is Ellipsis:
-        return Feedback(key, NOT_ATTEMPTED, f"replace the placeholder. {ex.statement}")
+def _describe(exc: BaseException) -> str:
+    """``str(exc)``, or a stand-in when the answer's exception cannot even be printed."""
+    try:
+        return str(exc)
+    except Exception:  # noqa: BLE001 - a broken __str__ of the student's exception class
+        return "<unprintable>"
+
+
+def _run_check(ex: Exercise, student, memory_limit: int | None = None) -> Feedback:
+    """Run ``ex.check`` on ``student`` here, in this process; never raises for anything the answer raises."""
     try:
         msg = ex.check(student)
     except (_NotAttempted, NotImplementedError):
-        return Feedback(key, NOT_ATTEMPTED, f"your function still raises NotImplementedError. {ex.statement}")
+        return Feedback(ex.key, NOT_ATTEMPTED, f"your function still raises NotImplementedError. {ex.statement}")
     except Wrong as w:
-        return Feedback(key, FAILED, f"{w} Hint: {ex.hint}")
-    except Exception as exc:  # the student's code crashed: say where, do not crash the notebook
-        return Feedback(key, FAILED, f"your answer raised {type(exc).__name__}: {exc}. Hint: {ex.hint}")
-    return Feedback(key, PASSED, msg)
+        return Feedback(ex.key, FAILED, f"{w} Hint: {ex.hint}")
+    except MemoryError as exc:  # before Exception: say that it is the memory, and the sandbox's limit if any
+        limit = (f" under the check's memory limit of {_sandbox.format_bytes(memory_limit)}"
+                 if memory_limit is not None and _sandbox.address_space_limited() else "")
+        text = _describe(exc)
+        return Feedback(ex.key, FAILED, f"your answer ran out of memory{limit} "
+                        f"({type(exc).__name__}{': ' + text if text else ''}). Hint: {ex.hint}")
+    except Exception as exc:  # noqa: BLE001 - the student's code crashed: say where, do not crash the notebook
+        return Feedback(ex.key, FAILED, f"your answer raised {type(exc).__name__}: {_describe(exc)}. Hint: {ex.hint}")
+    except BaseException as exc:  # noqa: BLE001 - SystemExit, KeyboardInterrupt, GeneratorExit from the answer
+        text = _describe(exc)
+        return Feedback(ex.key, FAILED, f"your answer raised {type(exc).__name__}{': ' + text if text else ''} "
+                        f"(which would have stopped the notebook). Hint: {ex.hint}")
+    return Feedback(ex.key, PASSED, msg)
 
 
-def report(key: str, student) -> Feedback:
-    """:func:`check`, print the feedback and remember it for :func:`summary`."""
-    fb = check(key, student)
+_NOTED: set = set()
+
+
+def _note_once(text: str) -> None:
+    if text not in _NOTED:
+        _NOTED.add(text)
+        warnings.warn(text, UserWarning, stacklevel=3)
+
+
+def check(key: str, student, *, time_limit: float | None = None, memory_limit: int | None = DEFAULT_MEMORY_LIMIT,
+          sandbox: bool | None = None) -> Feedback:
+    """Check an answer in a sandboxed child process; never raises for a wrong, unfinished or crashing answer.
+
+    Parameters
+    ----------
+    key : str
+        The exercise.
+    student : object
+        The answer: a function, a number, a tuple; None or ``...`` is a placeholder.
+    time_limit : float or None
+        Seconds the check may take; None for the exercise's own limit or :data:`DEFAULT_TIME_LIMIT`.
+    memory_limit : int or None
+        Bytes of address space the check may map beyond what this process maps (where the OS offers
+        ``RLIMIT_AS``); None for no limit.
+    sandbox : bool or None
+        None (default) or True: in a forked child where the platform can fork, else in-process with a
+        warning. False: in-process, without limits (the answer can then stop or change this process, and a
+        Ctrl-C during the check is reported as the answer's ``KeyboardInterrupt``).
+
+    Returns
+    -------
+    Feedback
+        Failed, with the reason, also when the time limit is hit or the child dies; a Ctrl-C (a
+        ``KeyboardInterrupt`` of this process) kills the child and is re-raised.
+
+    Raises
+    ------
+    ValueError
+        For an unknown exercise, or a time or memory limit that is not positive.
+    """
+    ex = get(key)
+    if student is None or student is Ellipsis:
+        return Feedback(key, NOT_ATTEMPTED, f"replace the placeholder. {ex.statement}")
+    if sandbox is False:
+        return _run_check(ex, student)
+    if not _sandbox.available():
+        _note_once("this platform cannot fork: exercises are checked in the notebook's own process, without a "
+                   "time or memory limit (an endless loop in an answer hangs the cell; interrupt the kernel).")
+        return _run_check(ex, student)
+    limit = time_limit if time_limit is not None else ex.time_limit if ex.time_limit is not None \
+        else DEFAULT_TIME_LIMIT
+    if not limit > 0 or (memory_limit is not None and not memory_limit > 0):
+        raise ValueError(f"time_limit and memory_limit must be > 0, got {limit!r} s and {memory_limit!r} bytes")
+    out = _sandbox.run(lambda: _run_check(ex, student, memory_limit), limit, memory_limit)
+    if out.status == _sandbox.OK and isinstance(out.value, Feedback) and out.value.exercise == key:
+        return out.value
+    if out.status == _sandbox.TIMEOUT:
+        why = (f"the check hit its time limit of {limit:g} s and was stopped (an endless loop in your answer, or a "
+               f"very slow one?).")
+    elif out.status == _sandbox.DIED:
+        why = (f"the process that checked your answer ended before it could report: {out.error}. Did your answer "
+               f"call os._exit, or crash the interpreter?")
+    elif out.status == _sandbox.RAISED:
+        why = f"your answer raised {out.error}."
+    else:
+        why = "the process that checked your answer sent back something other than feedback."
+    return Feedback(key, FAILED, f"{why} Hint: {ex.hint}")
+
+
+def report(key: str, student, **limits) -> Feedback:
+    """:func:`check`, print the feedback and remember it for :func:`summary`.
+
+    ``limits``: ``time_limit``, ``memory_limit`` and ``sandbox``, passed on to :func:`check`.
+    """
+    fb = check(key, student, **limits)
     _SESSION.append(fb)
     print(fb)
     return fb
@@ -171,9 +301,13 @@ def session_feedback() -> list[Feedback]:
     return list(_SESSION)
 
 
-def instructor_check(keys=None) -> list[Feedback]:
-    """Check every (or the given) exercise's reference solution; all must pass."""
-    return [check(k, get(k).reference()) for k in (keys or list(REGISTRY))]
+def instructor_check(keys=None, **limits) -> list[Feedback]:
+    """Check every (or the given) exercise's reference solution; all must pass.
+
+    The references are built here (trusted code) and checked through the same sandbox as a student's answer
+    (``limits`` as for :func:`check`), so a pass also proves that the check finishes within its time limit.
+    """
+    return [check(k, get(k).reference(), **limits) for k in (keys or list(REGISTRY))]
 
 
 # --------------------------------------------------------------- check helpers
@@ -194,16 +328,36 @@ def _fmt_args(names, args) -> str:
     return ", ".join(f"{n} = {f(a)}" for n, a in zip(names, args) if not hasattr(a, "fu"))
 
 
+def _mistake_output(wrong, args):
+    try:
+        return np.asarray(wrong(*args), dtype=float)
+    except Exception:  # noqa: BLE001 - a mistake model that does not apply here
+        return None
+
+
+def _copy_args(args):
+    """Copies of a sample's inputs for the student's function, so that it cannot change what was recorded."""
+    try:
+        return copy.deepcopy(args)
+    except Exception:  # noqa: BLE001 - an input that cannot be copied: hand over the original
+        return args
+
+
 def _compare(student, reference, samples, names, tol=1e-6, mistakes=()):
     """Evaluate ``student`` and ``reference`` on every sample; raise Wrong at the first mismatch.
 
     ``mistakes``: ``(description, function)`` pairs; if the student's wrong
     output matches one of them, the feedback names that mistake.
+
+    Trusted code first: the reference's value, every mistake's value and the text of every input are computed
+    for all samples before the student's function is called even once (on copies of the inputs), so an answer
+    that monkeypatches the library or mutates its inputs cannot change what it is compared with.
     """
-    for args in samples:
-        got = np.asarray(_call(student, *args), dtype=float)
-        exp = np.asarray(reference(*args), dtype=float)
-        where = _fmt_args(names, args)
+    expected = [np.asarray(reference(*args), dtype=float) for args in samples]
+    models = [[(desc, _mistake_output(wrong, args)) for desc, wrong in mistakes] for args in samples]
+    wheres = [_fmt_args(names, args) for args in samples]
+    for args, exp, diagnoses, where in zip(samples, expected, models, wheres):
+        got = np.asarray(_call(student, *_copy_args(args)), dtype=float)
         if got.shape != exp.shape:
             tr = " (the transpose of the expected shape)" if got.shape == exp.shape[::-1] and exp.ndim == 2 else ""
             raise Wrong(f"your result has shape {got.shape}, expected {exp.shape}{tr} at {where}.")
@@ -214,12 +368,8 @@ def _compare(student, reference, samples, names, tol=1e-6, mistakes=()):
                    f"entry {idx[0] + 1}" if len(idx) == 1 else "the value")
             g, e = (got[idx], exp[idx]) if idx else (float(got), float(exp))
             diag = ""
-            for desc, wrong in mistakes:
-                try:
-                    w = np.asarray(wrong(*args), dtype=float)
-                except Exception:  # a mistake model that does not apply here
-                    continue
-                if w.shape == got.shape and np.allclose(got, w, rtol=tol, atol=tol):
+            for desc, w in diagnoses:
+                if w is not None and w.shape == got.shape and np.allclose(got, w, rtol=tol, atol=tol):
                     diag = f" Your result is what you get with {desc}."
                     break
             raise Wrong(f"wrong in {loc}: got {g:.6g}, expected {e:.6g} at {where}.{diag}")

@@ -20,7 +20,8 @@ from vs_lib.controllers.vmpc_cost import vmpc_residuals
 from vs_lib.controllers.vmpc_problem import PHI_V, VMPCParams
 from vs_lib.model import state as S
 from vs_lib.sim import scenarios
-from vs_lib.teaching.exercises import Exercise, Wrong, _build, _compare, _pair, _rng, register
+from vs_lib.teaching.exercises import (FLIGHT_TIME_LIMIT, Exercise, Wrong, _build, _compare, _pair, _rng,
+                                     register)
 from vs_lib.world.pipeline import Pipeline
 
 
@@ -102,4 +103,4 @@ register(Exercise(
     f"the RMSE of r after {PHI_WIND_SPEC['from_s']} s is at most {PHI_WIND_SPEC['rmse_r']} and that of theta at "
     f"most {PHI_WIND_SPEC['rmse_theta']} rad.",
     "the wind pushes sideways: r needs a weight large enough to be held against it (Table III).",
-    _check_phi_wind, lambda: (0.2, 1.0)))
+    _check_phi_wind, lambda: (0.2, 1.0), time_limit=FLIGHT_TIME_LIMIT))

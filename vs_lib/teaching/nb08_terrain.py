@@ -15,7 +15,8 @@ from vs_lib.controllers.terrain_law import TerrainLawParams
 from vs_lib.controllers.vmpc import VMPCController
 from vs_lib.controllers.vmpc_problem import VMPCParams
 from vs_lib.sim import scenarios
-from vs_lib.teaching.exercises import Exercise, Wrong, _build, _compare, _pair, _rng, register
+from vs_lib.teaching.exercises import (FLIGHT_TIME_LIMIT, Exercise, Wrong, _build, _compare, _pair, _rng,
+                                     register)
 from vs_lib.world.pipeline import Pipeline
 
 
@@ -67,4 +68,4 @@ register(Exercise(
     f"Choose (k1, k2) of Eq. (24) so that ESKF-PRE-VMPC flies from the end of the level segment up the 8 deg slope "
     f"with the apparent width rho within {100 * TERRAIN_SPEC['band']:g} % of rho_d = 300 px all the way.",
     "k1 corrects a width error after it appears; k2 climbs before it appears. Try each alone first.",
-    _check_terrain_gains, lambda: (400.0, 1.5)))
+    _check_terrain_gains, lambda: (400.0, 1.5), time_limit=FLIGHT_TIME_LIMIT))
