@@ -74,32 +74,43 @@ def test_rti_and_ipopt_agree_on_the_first_move_at_a_converged_state(scenario):
     assert abs(u_gn[3] - u_ip[3]) < 2e-3 * hover[3]                 # N
 
 
-def test_injected_solver_failures_fall_back_and_are_counted(scenario, monkeypatch):
+def test_injected_solver_failures_fall_back_and_are_counted(scenario):
+    """Ten failed solves in a row (flagged failures, through the solver_wrapper seam): the first
+    max_failures - 1 fly the shifted plan, then the failsafe holds (latched) until the solver and
+    the view are back; the mission goes on and every failure is counted."""
     ctrl = VMPCController(prediction=True, params=VMPCParams(max_failures=3))
     sc = scenario.replace(t_max=3.0)
     calls = {"n": 0}
-    real_reset = ctrl.reset
 
-    def reset_and_break(s):
-        real_reset(s)
-        real_solve = ctrl.ocp.solve
+    class Flaky:
+        def __init__(self, ocp):
+            self.ocp = ocp
 
-        def flaky(x0, p, u_guess=None):
+        def __getattr__(self, name):
+            return getattr(self.ocp, name)
+
+        def solve(self, x0, p, u_guess=None):
             calls["n"] += 1
-            u, st = real_solve(x0, p, u_guess)
+            u, st = self.ocp.solve(x0, p, u_guess)
             if 50 <= calls["n"] < 60:          # ten failures in a row, then recovery
                 return u, SolveStats(time_ms=st.time_ms, iterations=1, status="injected", success=False,
                                      cost=math.nan)
             return u, st
-        ctrl.ocp.solve = flaky
 
-    monkeypatch.setattr(ctrl, "reset", reset_and_break)
+    ctrl.solver_wrapper = Flaky
     res = sim.run(sc, ctrl, seed=0)
     m = res.metrics
     assert m["ctrl_solver_failures"] == 10, m
-    assert m["ctrl_hover_fallbacks"] >= 1
+    assert m["ctrl_solver_not_success"] == 10, m
+    assert m["ctrl_hover_fallbacks"] == 1 and m["ctrl_failsafe_holds_solver"] == 1, m
+    assert m["ctrl_failsafe_resumes"] == 1, m
     assert m["failure_reason"] in (None, sim.TIMEOUT)          # no crash: the mission goes on
     assert np.all(np.isfinite(res.log.cmd_c[:-1]))       # the last row is the end state, no command
+    # in the hold the command is the velocity hold on every tick, never a thrust-and-rates command
+    mode = res.log.diagnostics["failsafe_mode"]
+    held = mode == 2
+    assert held.sum() > 0 and np.all(np.isfinite(res.log.cmd_v[held])), held.sum()
+    assert any(tr.target == "hold" and tr.cause == "solver" for tr in res.log.transitions)
 
 
 def test_eskf_pre_vmpc_completes_a_straight_pipe(scenario):

@@ -17,6 +17,10 @@ tilts to accelerate. The heavy weights ``W = diag(1, 1, 1, 50, 50, 1)`` make
 the pseudo-inverse use translation instead of roll/pitch; what remains of
 ``omega_x``, ``omega_y`` is dropped, the world velocity goes to the velocity
 autopilot and ``omega_z`` becomes the yaw rate (through ``M``).
+
+Failsafe (:mod:`vs_lib.controllers.failsafe`, ours: the paper's IBVS has
+none): a command is held at most ``max_blind_s`` without a reliable frame;
+then the failsafe's velocity hold takes over until a run of reliable frames.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import numpy as np
 
 from vs_lib import model
 from vs_lib import validation as check
+from vs_lib.controllers.failsafe import TRACK, Failsafe, FailsafeParams, hold_command
 from vs_lib.controllers.terrain_law import TerrainLawParams, vertical_velocity_reference
 from vs_lib.model.geometry import euler_rate_matrix
 from vs_lib.vehicle.commands import VelocityCommand
@@ -64,6 +69,11 @@ class IBVSParams:
         Bound on the commanded speed, m/s (> 0).
     max_yaw_rate : float
         Bound on the commanded yaw rate, rad/s (> 0).
+    max_blind_s : float
+        Blind-flight limit: longest hold of a command without a reliable frame, s
+        (> 0; ours: 0.5 s, as ESKF-VMPC's ``max_hold_s``).
+    failsafe : FailsafeParams
+        The failsafe's resume, wait and give-up limits.
     """
 
     gain: tuple = (0.6, 0.6)
@@ -71,6 +81,8 @@ class IBVSParams:
     terrain: TerrainLawParams | None = None
     max_speed: float = 2.0
     max_yaw_rate: float = 1.0
+    max_blind_s: float = 0.5
+    failsafe: FailsafeParams = FailsafeParams()
 
     def __post_init__(self):
         g = np.asarray(self.gain, dtype=float)
@@ -79,8 +91,10 @@ class IBVSParams:
         w = np.asarray(self.W, dtype=float)
         if w.shape != (6,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
             raise ValueError(f"IBVSParams.W must be six diagonal weights > 0, got {self.W}")
-        for name, unit in (("max_speed", "m/s"), ("max_yaw_rate", "rad/s")):
+        for name, unit in (("max_speed", "m/s"), ("max_yaw_rate", "rad/s"), ("max_blind_s", "s")):
             check.positive("IBVSParams", name, getattr(self, name), unit=unit)
+        if not isinstance(self.failsafe, FailsafeParams):
+            raise TypeError(f"IBVSParams.failsafe must be a FailsafeParams, got {type(self.failsafe).__name__}")
 
 
 class IBVSController:
@@ -99,10 +113,16 @@ class IBVSController:
         self._terrain = p.terrain or TerrainLawParams.for_camera(scenario.camera)
         self._gain = np.diag(p.gain)
         self._W = np.diag(p.W)
-        self._cmd = VelocityCommand(v=np.zeros(3), yaw_rate=0.0)
+        self._cmd = hold_command()
         self._last_e = np.full(2, np.nan)
+        self.failsafe = Failsafe(p.failsafe, p.max_blind_s)
 
     def update(self, t, meas, image) -> VelocityCommand:
+        if image is not None:
+            self.failsafe.frame(t, bool(image.reliable))
+        if self.failsafe.tick(t) != TRACK:
+            self._cmd = hold_command()       # never resend a stale command after a hold
+            return self._cmd
         if image is None or not image.reliable:
             return self._cmd
         p = self.params
@@ -124,4 +144,10 @@ class IBVSController:
         return self._cmd
 
     def diagnostics(self) -> dict:
-        return {"e_theta": float(self._last_e[0]), "e_r": float(self._last_e[1])}
+        return {"e_theta": float(self._last_e[0]), "e_r": float(self._last_e[1]),
+                "failsafe_mode": self.failsafe.mode_code}
+
+    def events(self) -> dict:
+        fs = self.failsafe.events()
+        return {"blind_hover_episodes": fs["failsafe_holds_blind"],
+                "blind_hover_ticks": fs["failsafe_hold_ticks_blind"], **fs}

@@ -12,6 +12,13 @@ no rotation). The first twist goes to the velocity autopilot like IBVS's:
 the world velocity, and the yaw rate through ``M``; roll and pitch rates are
 dropped, and ``Psi_nu`` weighs them 25 times the velocities so the optimizer
 does not lean on them (the role of IBVS's ``W``).
+
+Failures (ours, as the VMPC's): every solve goes through the solver guard
+(:mod:`vs_lib.controllers.solver_guard`); a refused solve falls back to the
+next input of the shifted previous plan; after ``max_failures`` in a row, or
+``max_blind_s`` without a reliable frame, the failsafe's velocity hold
+(:mod:`vs_lib.controllers.failsafe`) until a run of reliable frames and a
+successful solve. All are counted in ``events()`` as the VMPC's are.
 """
 
 from __future__ import annotations
@@ -23,8 +30,10 @@ import casadi as ca
 import numpy as np
 
 from vs_lib import validation as check
+from vs_lib.controllers.failsafe import HOLD, SOLVER, TRACK, Failsafe, FailsafeParams, hold_command
 from vs_lib.controllers.ibvs import CHI_D
 from vs_lib.controllers.ocp import LeastSquaresOcp, OcpOptions
+from vs_lib.controllers.solver_guard import SolverGuard, first_input_of_plan
 from vs_lib.controllers.terrain_law import TerrainLawParams, vertical_velocity_reference
 from vs_lib.model import _generated as gen
 from vs_lib.model.backends import CASADI
@@ -55,7 +64,11 @@ class IBVSMPCParams:
     terrain : TerrainLawParams or None
         Eq. (24) for ``v_zd`` (None: the authors' gains, ``c_v`` from the camera).
     max_failures : int
-        Consecutive failed solves after which the command becomes hover (zero velocity).
+        Consecutive failed solves after which the failsafe holds (>= 1).
+    max_blind_s : float
+        Blind-flight limit: longest hold of a command without a reliable frame, s (> 0; ours: 0.5 s).
+    failsafe : FailsafeParams
+        The failsafe's resume, wait and give-up limits.
     """
 
     phi: tuple = CONSERVATIVE
@@ -65,9 +78,15 @@ class IBVSMPCParams:
     w_max: float = 1.0
     terrain: TerrainLawParams | None = None
     max_failures: int = 5
+    max_blind_s: float = 0.5
+    failsafe: FailsafeParams = FailsafeParams()
 
     def __post_init__(self):
         C = "IBVSMPCParams"
+        check.integer(C, "max_failures", self.max_failures, low=1)
+        check.positive(C, "max_blind_s", self.max_blind_s, unit="s", types=(int, float))
+        if not isinstance(self.failsafe, FailsafeParams):
+            raise TypeError(f"IBVSMPCParams.failsafe must be a FailsafeParams, got {type(self.failsafe).__name__}")
         check.diagonal(C, "phi", self.phi, 2, what="diagonal weights")
         check.diagonal(C, "psi_nu", self.psi_nu, 6, definite=True, what="diagonal weights")
         for name, unit in (("v_max", "m/s"), ("w_max", "rad/s")):
@@ -75,12 +94,21 @@ class IBVSMPCParams:
 
 
 class IBVSMPCController:
-    """IBVS-MPC on the velocity interface: one solve per reliable frame, the command held in between."""
+    """IBVS-MPC on the velocity interface: one solve per reliable frame, the command held in between.
+
+    Attributes
+    ----------
+    solver_wrapper : callable or None
+        ``solver_wrapper(ocp) -> ocp`` applied to the OCP built at each
+        :meth:`reset` (None: the OCP itself); the seam for fault injection,
+        as :class:`vs_lib.controllers.vmpc.VMPCController`'s.
+    """
 
     name = "ibvs-mpc"
 
     def __init__(self, params: IBVSMPCParams | None = None):
         self.params = params or IBVSMPCParams()
+        self.solver_wrapper = None
 
     def reset(self, scenario) -> None:
         pr = self.params
@@ -103,45 +131,73 @@ class IBVSMPCController:
         stage = lambda x, u, p: ca.vertcat(sqrt_phi * (x - chi_d), sqrt_psi * (u - p[7:13]))  # noqa: E731
         terminal = lambda x, p: sqrt_phi * (x - chi_d)  # noqa: E731
         lim = np.r_[[pr.v_max] * 3, [pr.w_max] * 3]
-        self.ocp = LeastSquaresOcp(f, stage, terminal, nx=2, nu=6, n_p=13, u_lb=-lim, u_ub=lim, options=pr.ocp)
-        self._cmd = VelocityCommand(v=np.zeros(3), yaw_rate=0.0)
+        self._lb, self._ub = -lim, lim
+        ocp = LeastSquaresOcp(f, stage, terminal, nx=2, nu=6, n_p=13, u_lb=-lim, u_ub=lim, options=pr.ocp)
+        self.ocp = self.solver_wrapper(ocp) if self.solver_wrapper is not None else ocp
+        # one solve per frame, the command held in between: the solve's budget is a frame period
+        self.guard = SolverGuard(self._lb, self._ub, tick_s=1.0 / scenario.camera_sensor.rate_hz)
+        self.failsafe = Failsafe(pr.failsafe, pr.max_blind_s, max_solver_failures=pr.max_failures)
+        self._cmd = hold_command()
         self._stats = None
-        self._failures = 0
+        self._tracking = False
         self.n_failures = 0
         self.n_solves = 0
 
-    def update(self, t, meas, image) -> VelocityCommand:
-        self._stats = None            # diagnostics report a solve only on the tick it happened
-        if image is None or not image.reliable:
-            return self._cmd
-        pr = self.params
-        psi = meas.psi
+    def _solve(self, image, psi):
         heading = np.array([math.cos(psi[2]), math.sin(psi[2]), 0.0])
         vz = vertical_velocity_reference(image.rho, image.rho_f, self._rho_d, self._v_hd, self._terrain)
         nu_ref = np.r_[self._v_hd * heading + np.array([0.0, 0.0, vz]), 0.0, 0.0, 0.0]
         p = np.r_[psi, self._rows, image.z, nu_ref]
-        nu, stats = self.ocp.solve(image.chi, p, u_guess=nu_ref)
-        self._stats = stats
+        res = self.guard.solve(self.ocp, image.chi, p, u_guess=nu_ref)
+        self._stats = res.stats
         self.n_solves += 1
-        if stats.success:
-            self._failures = 0
-        else:
-            self._failures += 1
-            self.n_failures += 1
-            if self._failures >= pr.max_failures:
-                self.ocp.reset()
-                self._cmd = VelocityCommand(v=np.zeros(3), yaw_rate=0.0)
-                return self._cmd
+        self.n_failures += int(not res.ok)
+        return res
+
+    def update(self, t, meas, image) -> VelocityCommand:
+        self._stats = None            # diagnostics report a solve only on the tick it happened
+        fs = self.failsafe
+        reliable = image is not None and image.reliable
+        if image is not None:
+            fs.frame(t, bool(image.reliable))
+        mode = fs.tick(t)
+        if mode != TRACK:
+            if mode == HOLD and fs.cause == SOLVER and reliable:
+                fs.solver(t, self._solve(image, meas.psi).ok)   # keep solving in the hold
+            self._tracking = False
+            self._cmd = hold_command()
+            return self._cmd
+        if not reliable:
+            return self._cmd
+        if not self._tracking:         # (re)starting: the old plan is stale
+            self._tracking = True
+            self.ocp.reset()
+        psi = meas.psi
+        res = self._solve(image, psi)
+        if fs.solver(t, res.ok) != TRACK:
+            self._tracking = False
+            self._cmd = hold_command()
+            return self._cmd
+        nu = res.u if res.ok else first_input_of_plan(self.ocp, self._lb, self._ub)
+        if nu is None:
+            self._cmd = hold_command()
+            return self._cmd
         yaw_rate = float((euler_rate_matrix(psi) @ nu[3:])[2])
         self._cmd = VelocityCommand(v=nu[:3].copy(), yaw_rate=yaw_rate)
         return self._cmd
 
     def diagnostics(self) -> dict:
         s = self._stats
-        if s is None:
-            return {"solve_ms": math.nan, "solve_iter": math.nan, "solve_ok": math.nan, "cost": math.nan}
-        return {"solve_ms": s.time_ms, "solve_iter": float(s.iterations), "solve_ok": float(s.success),
-                "cost": s.cost}
+        nan = math.nan
+        return {"solve_ms": s.time_ms if s else nan, "solve_iter": float(s.iterations) if s else nan,
+                "solve_ok": float(s.success) if s else nan, "cost": s.cost if s else nan,
+                "failsafe_mode": self.failsafe.mode_code}
 
     def events(self) -> dict:
-        return {"solves": self.n_solves, "solver_failures": self.n_failures}
+        fs = self.failsafe.events()
+        return {"solves": self.n_solves, "solver_failures": self.n_failures,
+                "hover_fallbacks": fs["failsafe_holds_solver"],
+                "qp_fallbacks": getattr(self.ocp, "n_qp_fallbacks", 0),
+                "blind_hover_episodes": fs["failsafe_holds_blind"],
+                "blind_hover_ticks": fs["failsafe_hold_ticks_blind"],
+                **self.guard.events(), **fs}

@@ -27,19 +27,27 @@ the cruise, on the yaw-invariant error of
 ``P_N = L L^T``. It is what Assumption 1 (Eq. 27) asks of a terminal cost near
 the reference, which ``Phi_N = Phi`` is not (notebook 09).
 
-Failures: a failed or non-finite solve falls back to the next input of the
-previous (shifted) solution; after ``max_failures`` in a row, to the safe
-hover. Flying blind is bounded too: ESKF-VMPC holds its last command at most
-``max_hold_s`` without a fresh reliable frame, ESKF-PRE-VMPC flies on
-prediction alone at most ``max_predict_s``; beyond that the safe hover takes
-over until a frame arrives (a burst of lost frames on the small vehicle's
-analog link would otherwise hold a full-thrust command for a second: a
-fly-away). The safe hover is the autopilot's velocity hold: a
-:class:`~vs_lib.vehicle.commands.VelocityCommand` of zero velocity and yaw rate,
-which brakes and holds position on the state measurements alone, the
-failsafe a PX4 vehicle falls back to (a levelling thrust-and-rates hover
-without velocity feedback keeps whatever climb rate it had). The estimator
-is told the hover input ``c = m g``, zero rates, meanwhile. All are counted.
+Failures (:mod:`vs_lib.controllers.failsafe`, :mod:`vs_lib.controllers.solver_guard`):
+every solve goes through the solver guard (exceptions caught, status,
+finiteness and bounds checked, deadline misses counted); a refused solve
+falls back to the next input of the previous (shifted) plan, and after
+``max_failures`` in a row the failsafe holds. Flying blind is bounded too:
+ESKF-VMPC holds its last command at most ``max_hold_s`` without a fresh
+reliable frame, ESKF-PRE-VMPC flies on prediction alone at most
+``max_predict_s``; beyond that the failsafe holds (a burst of lost frames
+on the small vehicle's analog link would otherwise hold a full-thrust
+command for a second: a fly-away). A filter that fails its health check
+(:mod:`vs_lib.estimation.health`) is dropped and restarted from the next
+reliable frame, and the failsafe holds meanwhile. Every hold is the
+autopilot's velocity hold (:func:`vs_lib.controllers.failsafe.hold_command`):
+it brakes and holds position on the state measurements alone, the failsafe a
+PX4 vehicle falls back to (a levelling thrust-and-rates hover without
+velocity feedback keeps whatever climb rate it had, and with a thrust-map
+error sinks). A hold is latched: it ends after a run of reliable frames with
+a healthy estimate (and, after solver failures, a successful solve: the
+controller keeps solving in the hold without applying the result). The
+estimator is told the hover input ``c = m g``, zero rates, meanwhile. All
+are counted.
 """
 
 from __future__ import annotations
@@ -49,7 +57,9 @@ import math
 import casadi as ca
 import numpy as np
 
+from vs_lib.controllers.failsafe import HOLD, SOLVER, TRACK, Failsafe, hold_command
 from vs_lib.controllers.ocp import LeastSquaresOcp
+from vs_lib.controllers.solver_guard import SolverGuard, first_input_of_plan
 from vs_lib.controllers.terrain_law import TerrainLawParams, vertical_velocity_reference
 from vs_lib.controllers.vmpc_cost import vmpc_residuals
 from vs_lib.controllers.vmpc_problem import VMPCParams, input_bounds, vmpc_dynamics
@@ -72,7 +82,23 @@ def build_vmpc_ocp(params: VMPCParams, scenario) -> LeastSquaresOcp:
 
 
 class VMPCController:
-    """ESKF-(PRE-)VMPC on the thrust-and-rates interface (see the module docstring)."""
+    """ESKF-(PRE-)VMPC on the thrust-and-rates interface (see the module docstring).
+
+    Parameters
+    ----------
+    prediction : bool
+        ESKF-PRE-VMPC (True) or ESKF-VMPC (False).
+    params : VMPCParams, optional
+    eskf_params : ESKFParams, optional
+
+    Attributes
+    ----------
+    solver_wrapper : callable or None
+        ``solver_wrapper(ocp) -> ocp`` applied to the OCP built at each
+        :meth:`reset`, before it is used (None: the OCP itself). A seam for
+        fault injection (``python -m vs_lib faults``) and instrumentation; the
+        wrapper must offer ``solve``, ``reset`` and ``trajectory``.
+    """
 
     def __init__(self, prediction: bool = True, params: VMPCParams | None = None,
                  eskf_params: ESKFParams | None = None):
@@ -80,6 +106,7 @@ class VMPCController:
         self.name = "eskf-pre-vmpc" if prediction else "eskf-vmpc"
         self.params = params or VMPCParams()
         self.estimator = FeatureEstimator("eskf-pre" if prediction else "eskf", eskf_params)
+        self.solver_wrapper = None
 
     def reset(self, scenario) -> None:
         pr = self.params
@@ -87,75 +114,81 @@ class VMPCController:
         self._hover = self._m * GRAVITY
         self._v_hd, self._rho_d = scenario.v_hd, scenario.rho_d
         self._terrain = pr.terrain or TerrainLawParams.for_camera(scenario.camera)
-        self.ocp = build_vmpc_ocp(pr, scenario)
+        ocp = build_vmpc_ocp(pr, scenario)
+        self.ocp = self.solver_wrapper(ocp) if self.solver_wrapper is not None else ocp
+        self._lb, self._ub = input_bounds(pr, scenario)
+        # the solve's budget: a tick for ESKF-PRE-VMPC (a solve every tick), a frame period for ESKF-VMPC
+        rate = scenario.state_sensor.rate_hz if self.prediction else scenario.camera_sensor.rate_hz
+        self.guard = SolverGuard(self._lb, self._ub, tick_s=1.0 / rate)
+        self.failsafe = Failsafe(pr.failsafe, pr.max_predict_s if self.prediction else pr.max_hold_s,
+                                 max_solver_failures=pr.max_failures)
         self.estimator.reset(scenario)
         self._u = np.array([0.0, 0.0, 0.0, self._hover])
         self._stats = None
         self._stage_cost = math.nan
-        self._failures = 0
         self.n_failures = 0
-        self.n_fallback_hover = 0
         self.n_solves = 0
-        self.n_blind_hover_ticks = 0
-        self.n_blind_episodes = 0
-        self._blind = False
-        self._t_fresh = -math.inf
+        self._tracking = False
         self._est = None
 
-    def _safe_hover(self) -> VelocityCommand:
-        """The autopilot's velocity hold (zero velocity and yaw rate); the estimator is told ``c = m g``."""
+    def _hold(self) -> VelocityCommand:
+        """The failsafe's hold; the estimator is told ``c = m g``, zero rates, and the next plan starts afresh."""
         self._u = np.array([0.0, 0.0, 0.0, self._hover])
-        return VelocityCommand(v=np.zeros(3), yaw_rate=0.0)
+        self._tracking = False
+        return hold_command()
+
+    def _solve(self, est, meas):
+        """One guarded solve from the estimate; returns the :class:`GuardedSolve` (stats kept for diagnostics)."""
+        x0 = np.r_[est.chi, est.v, meas.psi]
+        vzd = vertical_velocity_reference(est.rho, est.rho_f, self._rho_d, self._v_hd, self._terrain)
+        p = np.r_[est.d_hat, est.z, self._v_hd, vzd]
+        res = self.guard.solve(self.ocp, x0, p, u_guess=self._u)
+        self._stats = res.stats
+        self.n_solves += 1
+        if res.ok:
+            # first stage of the returned plan, same scaling as stats.cost (1/2 ||r||^2)
+            self._stage_cost = 0.5 * float(ca.sumsqr(self.ocp.r(x0, res.u, p))) if hasattr(self.ocp, "r") \
+                else math.nan
+        else:
+            self.n_failures += 1
+        return res
 
     def update(self, t, meas, image) -> CtbrCommand | VelocityCommand:
         self._stats = None
         self._stage_cost = math.nan
         est = self.estimator.update(t, meas, image, u=self._u)
         self._est = est
-        if est is None:                      # no frame yet: hover
-            return CtbrCommand(c=self._hover, omega=np.zeros(3))
-        if est.fresh:
-            self._t_fresh = t
-        elif self._t_fresh == -math.inf:
-            self._t_fresh = t                # the first estimate counts as a frame
-        limit = self.params.max_predict_s if self.prediction else self.params.max_hold_s
-        if t - self._t_fresh > limit:        # flying blind too long: safe hover until a frame arrives
-            self.n_blind_hover_ticks += 1
-            self.n_blind_episodes += int(not self._blind)
-            self._blind = True
-            return self._safe_hover()
-        if self._blind:                      # back from blind flight: the old plan is stale
-            self._blind = False
+        fs = self.failsafe
+        if image is not None:   # a usable frame: reliable, and accepted by the filter's gate
+            fs.frame(t, bool(image.reliable and est is not None and est.fresh))
+        problem = None if est is not None else (self.estimator.problem or "no estimate yet")
+        mode = fs.tick(t, problem)
+        if mode != TRACK:
+            if mode == HOLD and fs.cause == SOLVER and est is not None and (self.prediction or est.fresh):
+                fs.solver(t, self._solve(est, meas).ok)   # in the hold, keep solving to see the solver recover
+            return self._hold()
+        if not self._tracking:                  # (re)starting: the old plan is stale
+            self._tracking = True
             self.ocp.reset()
         if not self.prediction and not est.fresh:
             return CtbrCommand(c=float(self._u[3]), omega=self._u[0:3].copy())
-        x0 = np.r_[est.chi, est.v, meas.psi]
-        vzd = vertical_velocity_reference(est.rho, est.rho_f, self._rho_d, self._v_hd, self._terrain)
-        p = np.r_[est.d_hat, est.z, self._v_hd, vzd]
-        u, stats = self.ocp.solve(x0, p, u_guess=self._u)
-        self._stats = stats
-        self.n_solves += 1
-        if stats.success:
-            self._failures = 0
-            self._u = u
-            # first stage of the returned plan, same scaling as stats.cost (1/2 ||r||^2)
-            self._stage_cost = 0.5 * float(ca.sumsqr(self.ocp.r(x0, u, p)))
+        res = self._solve(est, meas)
+        if fs.solver(t, res.ok) != TRACK:
+            return self._hold()
+        if res.ok:
+            self._u = res.u
         else:
-            self._failures += 1
-            self.n_failures += 1
-            if self._failures >= self.params.max_failures:
-                self.n_fallback_hover += 1
-                self.ocp.reset()
-                return self._safe_hover()
-            else:
-                _, U = self.ocp.trajectory()     # the shifted previous plan's first input
-                self._u = U[0].copy()
+            u_plan = first_input_of_plan(self.ocp, self._lb, self._ub)   # the shifted previous plan's input
+            if u_plan is None:
+                return self._hold()
+            self._u = u_plan
         return CtbrCommand(c=float(self._u[3]), omega=self._u[0:3].copy())
 
     def diagnostics(self) -> dict:
         """Per tick: solve time, iterations, success, ``cost`` (``J*`` of the returned plan) and
         ``stage_cost`` (its first stage), both as the OCP counts them (1/2 sum of squares; nan
-        without a successful solve); the estimates ``chi_hat`` and ``d_hat``."""
+        without a successful solve); the estimates ``chi_hat`` and ``d_hat``; the failsafe's mode
+        (``failsafe_mode``: 0 wait, 1 track, 2 hold, 3 abort)."""
         s, e = self._stats, self._est
         nan = math.nan
         out = {"solve_ms": s.time_ms if s else nan, "solve_iter": float(s.iterations) if s else nan,
@@ -164,11 +197,18 @@ class VMPCController:
         # the same keys on every tick (the runner fixes the logged keys at the first tick, before any frame)
         out.update({"chi_hat_theta": e.chi[0] if e is not None else nan,
                     "chi_hat_r": e.chi[1] if e is not None else nan,
-                    **{f"d_hat_{i}": e.d_hat[i] if e is not None else nan for i in range(5)}})
+                    **{f"d_hat_{i}": e.d_hat[i] if e is not None else nan for i in range(5)},
+                    "failsafe_mode": self.failsafe.mode_code})
         return out
 
     def events(self) -> dict:
+        fs = self.failsafe.events()
         return {"solves": self.n_solves, "solver_failures": self.n_failures,
-                "hover_fallbacks": self.n_fallback_hover, "qp_fallbacks": self.ocp.n_qp_fallbacks,
-                "blind_hover_episodes": self.n_blind_episodes, "blind_hover_ticks": self.n_blind_hover_ticks,
-                "frames_rejected": self.estimator.n_rejected}
+                "hover_fallbacks": fs["failsafe_holds_solver"],
+                "qp_fallbacks": getattr(self.ocp, "n_qp_fallbacks", 0),
+                "blind_hover_episodes": fs["failsafe_holds_blind"],
+                "blind_hover_ticks": fs["failsafe_hold_ticks_blind"],
+                "frames_rejected": self.estimator.n_rejected,
+                "pseudo_rejected": self.estimator.n_pseudo_rejected,
+                "estimator_resets": self.estimator.n_resets,
+                **self.guard.events(), **fs}

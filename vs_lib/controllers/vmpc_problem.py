@@ -9,6 +9,7 @@ import casadi as ca
 import numpy as np
 
 from vs_lib import validation as check
+from vs_lib.controllers.failsafe import FailsafeParams
 from vs_lib.controllers.ocp import OcpOptions
 from vs_lib.controllers.terrain_law import TerrainLawParams
 from vs_lib.model import _generated as gen
@@ -58,13 +59,16 @@ class VMPCParams:
         Thrust bounds as multiples of ``m g``.
     terrain : TerrainLawParams or None
     max_failures : int
-        Consecutive failed solves before the safe hover (>= 1).
+        Consecutive failed solves before the failsafe's hold (>= 1).
     max_hold_s : float
-        ESKF-VMPC: longest hold of a command without a fresh reliable frame, s
-        (> 0; ours: 0.5 s, 5 frame periods of the small vehicle's camera).
+        ESKF-VMPC's blind-flight limit: longest hold of a command without a fresh
+        reliable frame, s (> 0; ours: 0.5 s, 5 frame periods of the small vehicle's camera).
     max_predict_s : float
-        ESKF-PRE-VMPC: longest flight on feature prediction alone, s (> 0;
-        ours: 2 s, over which the prediction error of notebook 06 stays small).
+        ESKF-PRE-VMPC's blind-flight limit: longest flight on feature prediction
+        alone, s (> 0; ours: 2 s, over which the prediction error of notebook 06 stays small).
+    failsafe : FailsafeParams
+        The failsafe supervisor's resume, wait and give-up limits
+        (:mod:`vs_lib.controllers.failsafe`).
 
     terminal : str
         ``"paper"``: terminal weight ``Phi_N`` on ``x_o`` (Eq. 22);
@@ -88,6 +92,7 @@ class VMPCParams:
     max_failures: int = 5
     max_hold_s: float = 0.5
     max_predict_s: float = 2.0
+    failsafe: FailsafeParams = FailsafeParams()
     terminal: str = "paper"
     terminal_margin: float = 0.2
 
@@ -106,6 +111,8 @@ class VMPCParams:
             raise ValueError(f"VMPCParams.max_failures must be an integer >= 1, got {self.max_failures!r}")
         for name in ("max_hold_s", "max_predict_s"):
             check.positive(C, name, getattr(self, name), unit="s", types=(int, float))
+        if not isinstance(self.failsafe, FailsafeParams):
+            raise TypeError(f"VMPCParams.failsafe must be a FailsafeParams, got {type(self.failsafe).__name__}")
         if self.terminal not in TERMINALS:
             raise ValueError(f"VMPCParams.terminal must be one of {TERMINALS}, got {self.terminal!r}")
         check.nonnegative(C, "terminal_margin", self.terminal_margin, types=(int, float))

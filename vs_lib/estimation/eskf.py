@@ -365,12 +365,22 @@ class ESKF:
     def d_hat(self) -> np.ndarray:
         return self.x_hat[5:10]
 
-    def gate(self, chi_meas) -> bool:
-        """True if a fresh frame's chi passes the innovation gate (NIS on chi, 2 dof)."""
-        p = self.params
+    def chi_nis(self, chi_meas) -> float:
+        """NIS (2 dof) of a fresh frame's chi against the prediction, without side effects."""
         innov = np.asarray(chi_meas, float) - self.x_hat[0:2]
         S = self.P[0:2, 0:2] + self.R0[0:2, 0:2]
-        nis = float(innov @ np.linalg.solve(S, innov))
+        return float(innov @ np.linalg.solve(S, innov))
+
+    def gate(self, chi_meas) -> bool:
+        """True if a fresh frame's chi passes the innovation gate (NIS on chi, 2 dof).
+
+        After ``gate_max_rejects`` rejections in a row the next frame is taken
+        whatever its NIS (a re-lock). :class:`vs_lib.estimation.FeatureEstimator`
+        does not re-lock this way: it restarts the filter instead, through
+        :meth:`chi_nis`.
+        """
+        p = self.params
+        nis = self.chi_nis(chi_meas)
         if nis <= p.gate_chi2 or self.rejects >= p.gate_max_rejects:
             self.rejects = 0
             return True

@@ -12,8 +12,21 @@ uses, in one of three modes:
 * ``"hold"``: the last reliable frame, held (no filter); the reference that
   prediction has to beat.
 
-Outliers: a fresh frame whose chi fails the ESKF's innovation gate counts as
-no frame (in ``"hold"`` mode every reliable frame is taken).
+Outliers: a fresh frame whose chi fails the ESKF's innovation gate, or whose
+widths jump against the last accepted frame's
+(:func:`vs_lib.estimation.health.width_consistent`), counts as no frame (in
+``"hold"`` mode every reliable frame is taken). More than
+``ESKFParams.gate_max_rejects`` rejections in a row mean the filter has lost
+its lock (or the camera its senses): the filter is dropped and restarted from
+the next reliable frame, rather than re-locked onto whatever comes. A predicted
+feature that fails its own gate (:func:`vs_lib.estimation.health.pseudo_measurement_nis`)
+is not used either: the filter then steps with zero innovation on chi.
+
+Health: after every step the filter is checked
+(:func:`vs_lib.estimation.health.filter_problem`); a failed check, or a step
+that raised an arithmetic or linear-algebra error, drops the filter: the
+estimator returns None and names the problem in :attr:`FeatureEstimator.problem`
+until the next reliable frame restarts it.
 """
 
 from __future__ import annotations
@@ -24,6 +37,7 @@ import math
 import numpy as np
 
 from vs_lib.estimation.eskf import ESKF, ESKFParams, FeaturePredictor
+from vs_lib.estimation.health import HealthParams, filter_problem, pseudo_measurement_nis, width_consistent
 from vs_lib.model.unified import GRAVITY
 
 MODES = ("eskf-pre", "eskf", "hold")
@@ -68,13 +82,17 @@ class FeatureEstimator:
     ----------
     mode : {"eskf-pre", "eskf", "hold"}
     params : ESKFParams, optional
+    health : HealthParams, optional
+        Bounds of the health checks (default ``HealthParams()``).
     """
 
-    def __init__(self, mode: str = "eskf-pre", params: ESKFParams | None = None):
+    def __init__(self, mode: str = "eskf-pre", params: ESKFParams | None = None,
+                 health: HealthParams | None = None):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         self.mode = mode
         self.params = params or ESKFParams()
+        self.health = health or HealthParams()
 
     def reset(self, scenario) -> None:
         self._camera = scenario.camera
@@ -88,6 +106,10 @@ class FeatureEstimator:
         self._t_filter = None      # time of the ESKF's last step ("eskf" mode)
         self.n_fresh = 0
         self.n_rejected = 0
+        self.n_pseudo_rejected = 0
+        self.n_resets = 0
+        self._rejects_in_row = 0
+        self.problem: str | None = None   # why the filter was last dropped (None once restarted)
 
     @property
     def started(self) -> bool:
@@ -102,7 +124,8 @@ class FeatureEstimator:
     def update(self, t: float, meas, image, u=None) -> Estimate | None:
         """One tick: the state measurement, a new frame or None, the applied input ``u`` (4,) if known.
 
-        Returns None until the first reliable frame.
+        Returns None until the first reliable frame, and after a failed health
+        check until the next one (:attr:`problem` says why).
         """
         psi, v_meas, omega = meas.psi, meas.v, meas.omega
         if u is None:
@@ -112,6 +135,8 @@ class FeatureEstimator:
             if img is None:
                 return None
             self._started = True
+            self.problem = None
+            self._rejects_in_row = 0
             self._last = img
             self.eskf.reset(img.chi, v_meas)
             self.predictor.correct(img.chi, np.r_[img.eta1, img.eta2], img.z, psi)
@@ -120,31 +145,68 @@ class FeatureEstimator:
             return self._estimate(t, True)
         fresh = False
         if img is not None:
-            if self.mode == "hold" or self.eskf.gate(img.chi):
+            if self.mode == "hold" or self._accept(img):
                 fresh = True
                 self._last = img
+                self._rejects_in_row = 0
                 self.n_fresh += 1
                 self.predictor.correct(img.chi, np.r_[img.eta1, img.eta2], img.z, psi)
             else:
                 self.n_rejected += 1
+                self._rejects_in_row += 1
+                if self._rejects_in_row > self.params.gate_max_rejects:
+                    return self._drop(f"lost lock: {self._rejects_in_row} frames in a row failed the gates")
         last = self._last
         if self.mode == "hold":
             return self._estimate(t, fresh, chi=last.chi, v=v_meas)
-        nu = np.r_[v_meas, omega]
+        try:
+            self._step_filter(t, fresh, v_meas, omega, u, psi)
+            problem = filter_problem(self.eskf.x_hat, self.eskf.P, self.health)
+            if problem is None and not np.all(np.isfinite(self.eskf.x_filt)):
+                problem = "non-finite filtered estimate"
+        except (ArithmeticError, np.linalg.LinAlgError) as exc:
+            problem = f"filter step failed: {type(exc).__name__}: {exc}"
+        if problem is not None:
+            return self._drop(problem)
+        return self._estimate(t, fresh)
+
+    def _accept(self, img) -> bool:
+        """A fresh reliable frame passes the chi gate (NIS) and the width gate."""
+        last = self._last
+        try:
+            nis_ok = self.eskf.chi_nis(img.chi) <= self.params.gate_chi2
+        except np.linalg.LinAlgError:
+            nis_ok = False
+        return nis_ok and width_consistent(img.rho, img.rho_f, last.rho, last.rho_f,
+                                           img.t_capture - last.t_capture, self.health)
+
+    def _drop(self, problem: str) -> None:
+        """Drop the filter for ``problem``; the next reliable frame restarts it."""
+        self.problem = problem
+        self.n_resets += 1
+        self._started = False
+        return None
+
+    def _step_filter(self, t, fresh, v_meas, omega, u, psi) -> None:
+        """The ESKF's step of this tick (the module docstring gives the modes)."""
+        last = self._last
         if self.mode == "eskf-pre":
             if fresh:
                 y = np.r_[last.chi, v_meas]
                 self.eskf.step(self._dt, y, u, psi, eta=np.r_[last.eta1, last.eta2], z=last.z, fresh=True)
             else:
-                chi_p = self.predictor.predict(self._dt, nu)
+                chi_p = self.predictor.predict(self._dt, np.r_[v_meas, omega])
+                ek = self.eskf
+                nis = pseudo_measurement_nis(chi_p, ek.x_hat[0:2], ek.P[0:2, 0:2], ek.R1[0:2, 0:2])
+                if not nis <= self.health.pseudo_gate_chi2:   # no information: zero innovation on chi
+                    self.n_pseudo_rejected += 1
+                    chi_p = ek.x_hat[0:2].copy()
                 self.eskf.step(self._dt, np.r_[chi_p, v_meas], u, psi, z=last.z, fresh=False)
-        else:  # "eskf": only on fresh frames, over the time since the previous step
-            if fresh:
-                ts = max(t - self._t_filter, 1e-6)
-                self.eskf.step(ts, np.r_[last.chi, v_meas], u, psi, eta=np.r_[last.eta1, last.eta2],
-                               z=last.z, fresh=True)
-                self._t_filter = t
-        return self._estimate(t, fresh)
+        elif fresh:  # "eskf": only on fresh frames, over the time since the previous step
+            ts = max(t - self._t_filter, 1e-6)
+            self.eskf.step(ts, np.r_[last.chi, v_meas], u, psi, eta=np.r_[last.eta1, last.eta2],
+                           z=last.z, fresh=True)
+            self._t_filter = t
 
     def _estimate(self, t, fresh, chi=None, v=None) -> Estimate:
         last = self._last

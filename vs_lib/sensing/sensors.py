@@ -200,6 +200,12 @@ class CameraSensorParams:
         Probability that a delivered frame carries a false edge, in [0, 1].
     outlier_shift_px : float
         Scale of a false edge's displacement, px (uniform in 0.5 to 1.5 times this).
+    dead_windows : tuple of (float, float)
+        Intervals ``(t_start, t_end)`` of capture time, s, in which the camera
+        delivers nothing (a dead camera or link; ``0 <= t_start < t_end``,
+        ``t_end`` may be ``inf``). Frames captured there are lost; the random
+        draws of every frame are made as without the window, so the rest of
+        the run sees the same noise.
     """
 
     rate_hz: float = 15.0
@@ -211,9 +217,25 @@ class CameraSensorParams:
     burst_mean_frames: float = 5.0
     p_outlier: float = 0.0
     outlier_shift_px: float = 120.0
+    dead_windows: tuple = ()
 
     def __post_init__(self):
         C = type(self).__name__
+        if not isinstance(self.dead_windows, (tuple, list)):
+            raise TypeError(f"{C}.dead_windows must be a tuple of (t_start, t_end) pairs, s, "
+                            f"got {type(self.dead_windows).__name__}")
+        for i, w in enumerate(self.dead_windows):
+            ok = isinstance(w, (tuple, list)) and len(w) == 2
+            if ok:
+                try:
+                    a, b = float(w[0]), float(w[1])
+                except (TypeError, ValueError):
+                    ok = False
+                else:
+                    ok = math.isfinite(a) and 0.0 <= a < b and not math.isnan(b)
+            if not ok:
+                raise ValueError(f"{C}.dead_windows[{i}] must be a pair (t_start, t_end) of times in s with "
+                                 f"0 <= t_start < t_end (t_end may be inf), got {w!r}")
         check.positive(C, "rate_hz", self.rate_hz, unit="Hz")
         for n, unit in (("latency_s", "s"), ("sigma2_chi", "(variance)"), ("sigma_rho_px", "px"),
                         ("outlier_shift_px", "px")):
@@ -296,7 +318,8 @@ class CameraSensor:
         noise_chi = rng.normal(0.0, math.sqrt(pr.sigma2_chi), 2) if pr.sigma2_chi > 0 else np.zeros(2)
         noise_rho = rng.normal(0.0, pr.sigma_rho_px, 2) if pr.sigma_rho_px > 0 else np.zeros(2)
         side, row_sel, sign, mag = rng.integers(2), rng.integers(3), rng.choice((-1.0, 1.0)), rng.uniform(0.5, 1.5)
-        if self._in_burst or dropped:
+        dead = any(a <= t < b for a, b in pr.dead_windows)
+        if self._in_burst or dropped or dead:
             self.last_event = EVENT_LOST
             return EVENT_LOST
         if view.status != FULL:

@@ -25,7 +25,12 @@ CONTROLLER_ERROR = "controller error"
 #: The plant's state stopped being finite (or its arithmetic failed): the run ends there with its log.
 NON_FINITE_STATE = "non-finite state"
 
-FAILURE_REASONS = (CRASH, LOST, LEFT_PIPE, OFF_PIPE, TIMEOUT, BAD_COMMAND, CONTROLLER_ERROR, NON_FINITE_STATE)
+#: The controller's failsafe gave up (:mod:`vs_lib.controllers.failsafe`): ``"failsafe: <reason>"``; the
+#: vehicle was holding position when the run ended.
+FAILSAFE = "failsafe"
+
+FAILURE_REASONS = (CRASH, LOST, LEFT_PIPE, OFF_PIPE, TIMEOUT, BAD_COMMAND, CONTROLLER_ERROR, NON_FINITE_STATE,
+                   FAILSAFE)
 
 
 @dataclasses.dataclass
@@ -64,6 +69,8 @@ class Log:
         Capture times and ``EVENT_*`` of every camera frame.
     diagnostics : dict[str, ndarray (K,)]
         What the controller reported each tick.
+    transitions : list of vs_lib.controllers.failsafe.Transition
+        The controller's failsafe transitions (time, modes, cause, reason); empty without a failsafe.
     """
 
     t: np.ndarray
@@ -89,6 +96,7 @@ class Log:
     frames_t: np.ndarray
     frames_event: np.ndarray
     diagnostics: dict
+    transitions: list = dataclasses.field(default_factory=list)
 
     @classmethod
     def allocate(cls, n: int) -> "Log":
@@ -119,7 +127,7 @@ class Log:
             val = getattr(self, f.name)
             if f.name == "diagnostics":
                 out[f.name] = {key: arr[:k].copy() for key, arr in val.items()}
-            elif f.name.startswith("frames_"):
+            elif f.name.startswith("frames_") or f.name == "transitions":
                 out[f.name] = val
             else:
                 out[f.name] = val[:k].copy()

@@ -37,6 +37,7 @@ import time
 import numpy as np
 
 from vs_lib import validation as check
+from vs_lib.controllers.failsafe import ABORT, Failsafe
 from vs_lib.controllers.protocol import check_controller
 from vs_lib.controllers.registry import ControllerSpec, make_controller
 from vs_lib.sensing.sensors import CameraSensor, StateSensor
@@ -47,6 +48,7 @@ from vs_lib.sim.log import (
     BAD_COMMAND,
     CONTROLLER_ERROR,
     CRASH,
+    FAILSAFE,
     LEFT_PIPE,
     LOST,
     NON_FINITE_STATE,
@@ -283,6 +285,10 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
         except Exception as exc:   # a controller's bug (a student's own too) ends the run, never its log
             failure = _controller_error(exc)
             break
+        failsafe = getattr(ctrl, "failsafe", None)
+        if isinstance(failsafe, Failsafe) and failsafe.mode == ABORT:
+            failure = f"{FAILSAFE}: {failsafe.abort_reason}"
+            break
         if isinstance(cmd, VelocityCommand):
             if not cmd.is_finite():
                 failure = BAD_COMMAND
@@ -329,6 +335,9 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
     log = log.truncate(n)
     log.frames_t = np.array(frames_t)
     log.frames_event = np.array(frames_ev, dtype=np.int8)
+    failsafe = getattr(ctrl, "failsafe", None)
+    if isinstance(failsafe, Failsafe):
+        log.transitions = list(failsafe.transitions)
     metrics = compute_metrics(log, sc, success, failure, wall)
     if hasattr(ctrl, "events"):
         metrics.update({f"ctrl_{key}": val for key, val in ctrl.events().items()})
