@@ -42,15 +42,66 @@ def flight_time(t_max) -> float:
     return float(t_max)
 
 
+def _check_path(path) -> str:
+    """``path`` if it is a str, else a TypeError."""
+    if not isinstance(path, str):
+        raise TypeError(f"a field path must be a str like 'vmpc.phi[1]', got {path!r}")
+    return path
+
+
+def _part(path: str, part: str) -> tuple[str, int | None]:
+    """``(name, index)`` of one dot-separated ``part`` of the field path ``path`` (index None without ``[i]``)."""
+    m = _PART.match(part)
+    if m is None:
+        raise ValueError(f"bad field path {path!r} at {part!r}: each part must be a field name, "
+                         f"optionally with an index, e.g. 'phi' or 'phi[1]'")
+    return m.group(1), None if m.group(2) is None else int(m.group(2))
+
+
+def _field(obj, name: str, path: str, part: str, where: str):
+    """The field ``name`` of the dataclass ``obj`` (``where`` names ``obj``), or a ValueError naming ``path``."""
+    if not dataclasses.is_dataclass(obj) or isinstance(obj, type):
+        raise ValueError(f"bad field path {path!r} at {part!r}: {where} is of type {type(obj).__name__}, "
+                         f"which has no fields")
+    names = [f.name for f in dataclasses.fields(obj)]
+    if name not in names:
+        raise ValueError(f"bad field path {path!r} at {part!r}: {type(obj).__name__} has no field {name!r}; "
+                         f"fields: {', '.join(names)}")
+    return getattr(obj, name)
+
+
+def _check_index(seq, index: int, path: str, part: str, where: str) -> None:
+    """A ValueError naming ``path`` unless ``seq`` (``where`` names it) is a tuple with an element ``index``."""
+    if isinstance(seq, (str, bytes, Mapping)) or not (hasattr(seq, "__getitem__") and hasattr(seq, "__len__")):
+        raise ValueError(f"bad field path {path!r} at {part!r}: {where} is of type {type(seq).__name__}, "
+                         f"not a tuple, so it has no element [{index}]")
+    n = len(seq)
+    if index >= n:
+        rng = f"0..{n - 1}" if n else "(none: it is empty)"
+        raise ValueError(f"bad field path {path!r} at {part!r}: index {index} out of range {rng} for "
+                         f"{part.partition('[')[0]!r} (a {type(seq).__name__} of {n}: {where} has {n} elements, "
+                         f"no [{index}])")
+
+
 def get_path(obj, path: str):
-    """The value at a field path like ``"vmpc.ocp.N"`` or ``"vmpc.phi[1]"``."""
-    for part in path.split("."):
-        m = _PART.match(part)
-        if m is None:
-            raise ValueError(f"bad field path {path!r} at {part!r}")
-        obj = getattr(obj, m.group(1))
-        if m.group(2) is not None:
-            obj = obj[int(m.group(2))]
+    """The value at a field path like ``"vmpc.ocp.N"`` or ``"vmpc.phi[1]"``.
+
+    Raises
+    ------
+    ValueError
+        Naming the path, the part that fails and what is allowed there: the
+        fields of the dataclass for an unknown field, the index range for an
+        index out of range.
+    TypeError
+        When ``path`` is not a str.
+    """
+    where = type(obj).__name__                    # what obj is, for the messages: "StudioConfig.vmpc.phi[1]"
+    for part in _check_path(path).split("."):
+        name, index = _part(path, part)
+        obj, where = _field(obj, name, path, part, where), f"{where}.{name}"
+        if index is not None:
+            _check_index(obj, index, path, part, where)
+            obj, where = obj[index], f"{where}[{index}]"
     return obj
 
 
@@ -71,42 +122,56 @@ def replace_paths(obj, changes: Mapping[str, object]):
     Raises
     ------
     ValueError
-        For a path that does not name a field, a field set both whole and in
-        parts, or a value the dataclass refuses (its own message).
+        For a path that does not name a field (the message names the whole
+        path, the part that fails and the fields or the index range allowed
+        there), a field set both whole and in parts, or a value the dataclass
+        refuses (its own message).
+    TypeError
+        For a path that is not a str.
     """
+    for path in changes:
+        for part in _check_path(path).split("."):    # every part, also after the last dot
+            _part(path, part)
+    return _replace_paths(obj, changes, "")
+
+
+def _replace_paths(obj, changes: Mapping[str, object], prefix: str):
+    """:func:`replace_paths` on the dataclass at ``prefix`` (e.g. ``"vmpc."``) of the caller's object."""
     if not changes:
         return obj
     if not dataclasses.is_dataclass(obj) or isinstance(obj, type):
-        raise ValueError(f"bad field path {next(iter(changes))!r}: fields of a {type(obj).__name__}")
-    names = {f.name for f in dataclasses.fields(obj)}
+        path = next(iter(changes))
+        raise ValueError(f"bad field path {path!r}: the object is of type {type(obj).__name__}, "
+                         f"which has no fields")
     whole, elements, nested = {}, {}, {}
     for path, value in changes.items():
-        head, _, rest = path.partition(".")
-        m = _PART.match(head)
-        if m is None:
-            raise ValueError(f"bad field path {path!r}: {head!r} of a {type(obj).__name__}")
-        name, index = m.group(1), m.group(2)
-        if name not in names:
-            raise ValueError(f"{type(obj).__name__} has no field {name!r} (path {path!r})")
+        full = prefix + path
+        part, _, rest = path.partition(".")
+        name, index = _part(full, part)
+        sub = _field(obj, name, full, part, type(obj).__name__)
         if rest and index is not None:
-            raise ValueError(f"an element of {name!r} cannot have fields (path {path!r})")
+            raise ValueError(f"bad field path {full!r} at {part!r}: an element of {name!r} cannot have fields")
         if rest:
+            if not dataclasses.is_dataclass(sub) or isinstance(sub, type):
+                raise ValueError(f"bad field path {full!r} at {rest.partition('.')[0]!r}: "
+                                 f"{type(obj).__name__}.{name} is of type {type(sub).__name__}, "
+                                 f"which has no fields")
             nested.setdefault(name, {})[rest] = value
         elif index is not None:
-            elements.setdefault(name, {})[int(index)] = value
+            _check_index(sub, index, full, part, f"{type(obj).__name__}.{name}")
+            elements.setdefault(name, {})[index] = value
         else:
             whole[name] = value
     both = (whole.keys() & (elements.keys() | nested.keys())) | (elements.keys() & nested.keys())
     if both:
-        raise ValueError(f"field {min(both)!r} of {type(obj).__name__} is set both whole and in parts")
+        raise ValueError(f"field {min(both)!r} of {type(obj).__name__} is set both whole and in parts "
+                         f"(at {prefix + min(both)!r})")
     new = dict(whole)
-    for name, sub in nested.items():
-        new[name] = replace_paths(getattr(obj, name), sub)
+    for name, inner in nested.items():
+        new[name] = _replace_paths(getattr(obj, name), inner, f"{prefix}{name}.")
     for name, by_index in elements.items():
         items = list(getattr(obj, name))
         for i, value in by_index.items():
-            if i >= len(items):
-                raise ValueError(f"{type(obj).__name__}.{name} has {len(items)} elements, no [{i}]")
             items[i] = value
         new[name] = tuple(items)
     return dataclasses.replace(obj, **new)

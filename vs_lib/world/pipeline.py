@@ -40,7 +40,9 @@ horizontal point ``(x, y)`` is
 the profile height at the horizontally nearest centreline point: flat across
 the pipe, continued flat beyond its two ends. Far from the pipe, on the inner
 side of a bend beyond its radius, the nearest point can jump (the terrain has a
-step there); tracks whose ground projection crosses itself are not supported.
+step there). A track that bends tighter than ``D/2`` (the pipe's surface would
+fold) or whose pipe comes back within ``D`` of itself in plan view (its
+footprints would overlap) is refused: :func:`vs_lib.world.centreline.check_track`.
 The vertical ``D/2`` is a simplification: on a slope ``sigma`` a cylinder lying
 on the ground would sit ``D / (2 cos sigma)`` above it (0.7 cm more at 8 deg for
 ``D = 1.5`` m).
@@ -96,7 +98,8 @@ class Segment:
     turn_deg : float
         Heading change over the segment, deg, |turn_deg| <= 360; + = left
         (counter-clockwise seen from above), spread uniformly over the arc
-        length (constant heading rate ``turn_deg / length`` deg/m).
+        length (constant heading rate ``turn_deg / length`` deg/m). The
+        :class:`Pipeline` refuses a bend of radius below ``D/2`` or a loop.
     slope_deg : float
         Angle of the axis above the horizontal, deg, |slope_deg| < 45;
         + = uphill in the direction of travel (the axis climbs
@@ -215,8 +218,9 @@ class Pipeline:
             object.__setattr__(self, name, value)
 
         origin = start + np.array([0.0, 0.0, 0.5 * D])
-        axis = centreline.sample_axis(lengths, joints, [seg.turn_deg for seg in segs],
-                                      [seg.slope_deg for seg in segs], heading_deg, blend, origin, ds)
+        turns, slopes = [seg.turn_deg for seg in segs], [seg.slope_deg for seg in segs]
+        axis = centreline.sample_axis(lengths, joints, turns, slopes, heading_deg, blend, origin, ds)
+        centreline.check_track(axis, D, turns, slopes, blend)     # bends >= D/2, no overlap in plan view
         object.__setattr__(self, "_axis", axis)
         object.__setattr__(self, "s", axis.s)
         object.__setattr__(self, "points", axis.points)
@@ -294,8 +298,7 @@ class Pipeline:
         """
         table = [(0.0, 0.0), (0.0, 8.0), (30.0, 0.0), (0.0, -8.0),
                  (-40.0, 0.0), (0.0, 6.0), (25.0, -6.0), (0.0, 0.0)]
-        if not (isinstance(n_segments, int) and 1 <= n_segments <= len(table)):
-            raise ValueError(f"n_segments must be an integer in [1, {len(table)}], got {n_segments!r}")
+        n_segments = check.integer("", "n_segments", n_segments, low=1, high=len(table))
         segs = [Segment(length=8.0, turn_deg=turn, slope_deg=slope) for turn, slope in table[:n_segments]]
         name = "paper_sim" if n_segments == len(table) else f"paper_sim[:{n_segments}]"
         return cls.from_segments(segs, D=1.5, ds=0.05, slope_blend=2.0, name=name)
@@ -343,9 +346,9 @@ class Pipeline:
         heading along the pipe plus ``yaw_offset`` rad, tilted by ``roll`` and ``pitch`` rad (ZYX):
         ``(p_WB (3,), R_WB (3, 3))``."""
 
-        s = float(s)
-        if not (math.isfinite(s) and 0.0 <= s <= self.length):
-            raise ValueError(f"s must be an arc length in [0, {self.length:g}] m, got {s}")
+        s = check.real("", "s", s, low=0.0, high=self.length, unit="m", what="an arc length")
+        height, lateral, yaw_offset, roll, pitch = (check.real("", k, v) for k, v in zip(
+            ("height", "lateral", "yaw_offset", "roll", "pitch"), (height, lateral, yaw_offset, roll, pitch)))
         heading = self.heading_at(s)
         left = np.array([-math.sin(heading), math.cos(heading), 0.0])
         p = self.point_at(s) + np.array([0.0, 0.0, float(height)]) + float(lateral) * left
