@@ -24,7 +24,7 @@ from vs_lib.plots import style
 from vs_lib.plots.mission import plot_features
 from vs_lib.plots.world import plot_track_3d
 from vs_lib.study.paper import REAL_CASES, SIM_CASES
-from vs_lib.study.records import aggregate
+from vs_lib.study.records import aggregate, atomic_write
 
 
 def method_color(label: str, i: int = 0) -> str:
@@ -203,7 +203,10 @@ def _slug(s: str) -> str:
 
 
 def save_study_figures(out_dir, specs, outputs, dpi: int = 110) -> list[str]:
-    """Draw every study figure into ``out_dir/figures`` and return the paths relative to ``out_dir``."""
+    """Draw every study figure into ``out_dir/figures`` and return the paths relative to ``out_dir``.
+
+    Each PNG is written to a temporary file and renamed into place, never half-written.
+    """
     fig_dir = os.path.join(out_dir, "figures")
     os.makedirs(fig_dir, exist_ok=True)
     records = [o.record for o in outputs]
@@ -211,7 +214,8 @@ def save_study_figures(out_dir, specs, outputs, dpi: int = 110) -> list[str]:
 
     def save(fig, name):
         rel = os.path.join("figures", name)
-        fig.savefig(os.path.join(out_dir, rel), dpi=dpi)
+        with atomic_write(os.path.join(out_dir, rel), binary=True) as fh:   # never a half-written PNG
+            fig.savefig(fh, format="png", dpi=dpi)
         written.append(rel)
 
     cases = list(dict.fromkeys(sp.case for sp in specs))

@@ -5,7 +5,9 @@ seed and the :class:`~vs_lib.sim.scenarios.Scenario` to fly). :func:`run_sweep`
 flies them with joblib on the local cores, or on a Dask cluster when a
 ``distributed.Client`` is given (joblib's ``"dask"`` backend), with a
 progress bar on stderr, and returns one :class:`RunOutput` per spec in the
-order of the specs. Every run yields a record, a failed run too (its
+order of the specs; ``on_result(index, output)`` hands each output to the
+caller as it arrives (how ``reproduce`` appends its ``records.jsonl`` run by
+run). Local workers are capped by :func:`effective_jobs`. Every run yields a record, a failed run too (its
 ``failure_reason`` says why; an exception inside a run is caught and recorded
 as ``"error: ..."``), so nothing is ever dropped from a table.
 
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import sys
 import time
 import traceback
@@ -193,7 +196,29 @@ def expected_cost(sp: RunSpec) -> float:
     return sc.inspection_length / sc.v_hd * _COST_PER_SIM_S.get(sp.method.controller, 1 / 20)
 
 
-def run_sweep(specs, jobs: int | None = None, client=None, progress: bool = True) -> list[RunOutput]:
+def effective_jobs(jobs: int | None, n_runs: int) -> int:
+    """The local worker processes a sweep of ``n_runs`` runs uses: ``min(jobs, n_runs, os.cpu_count())``.
+
+    Parameters
+    ----------
+    jobs : int or None
+        Requested workers (>= 1); None: every core.
+    n_runs : int
+        Runs to fly (>= 0).
+
+    Returns
+    -------
+    int
+        At least 1.
+    """
+    if jobs is not None and not (isinstance(jobs, (int, np.integer)) and not isinstance(jobs, bool) and jobs >= 1):
+        raise ValueError(f"jobs must be None or an integer >= 1, got {jobs!r}")
+    cores = os.cpu_count() or 1
+    return max(1, min(cores if jobs is None else int(jobs), int(n_runs), cores))
+
+
+def run_sweep(specs, jobs: int | None = None, client=None, progress: bool = True,
+              on_result=None) -> list[RunOutput]:
     """Fly every spec and return their outputs in the order of ``specs``.
 
     Parameters
@@ -201,11 +226,18 @@ def run_sweep(specs, jobs: int | None = None, client=None, progress: bool = True
     specs : sequence of RunSpec
     jobs : int or None
         Local worker processes (joblib ``n_jobs``; None: every core, 1: in this
-        process, no pool). Ignored with ``client``.
+        process, no pool), capped to :func:`effective_jobs` (never more
+        workers than runs or cores). Ignored with ``client``.
     client : distributed.Client or None
         Run on this Dask cluster through joblib's ``"dask"`` backend.
     progress : bool
         Print a progress bar to stderr.
+    on_result : callable or None
+        ``on_result(index, output)``, called in this process as each run
+        finishes (in the order they finish), with the index of its spec in
+        ``specs``. An exception it raises (a KeyboardInterrupt too) stops the
+        sweep and propagates; the outputs already handed over are the
+        caller's to keep.
 
     Returns
     -------
@@ -216,34 +248,34 @@ def run_sweep(specs, jobs: int | None = None, client=None, progress: bool = True
     for i, sp in enumerate(specs):
         if not isinstance(sp, RunSpec):
             raise ValueError(f"specs[{i}] must be a RunSpec, got {type(sp).__name__}")
-    if jobs is not None and not (isinstance(jobs, (int, np.integer)) and jobs >= 1):
-        raise ValueError(f"jobs must be None or an integer >= 1, got {jobs!r}")
+    n_jobs = effective_jobs(jobs, len(specs))
+    if on_result is not None and not callable(on_result):
+        raise ValueError(f"on_result must be None or a callable (index, output), got {on_result!r}")
     bar = _Progress(len(specs)) if progress and specs else None
     out: list[RunOutput | None] = [None] * len(specs)
 
     def indexed(i, sp):
         return i, run_one(sp)
 
+    def arrived(i, ro):
+        out[i] = ro
+        if on_result is not None:
+            on_result(i, ro)
+        if bar:
+            bar.update(not ro.record["success"])
+
     # Longest runs first (longest-processing-time scheduling), one run per task: the sweep's wall
     # time is then close to the total work / workers instead of waiting on a late long run.
     order = sorted(range(len(specs)), key=lambda i: -expected_cost(specs[i]))
-    if client is None and (jobs == 1 or len(specs) <= 1):
-        results = (indexed(i, specs[i]) for i in order)
-        ctx = None
-    else:
-        ctx = (joblib.parallel_config(backend="dask", client=client) if client is not None
-               else joblib.parallel_config(backend="loky", n_jobs=jobs or -1))
-    if ctx is None:
-        for i, ro in results:
-            out[i] = ro
-            if bar:
-                bar.update(not ro.record["success"])
-    else:
-        with ctx:
-            par = joblib.Parallel(n_jobs=-1 if client is not None else (jobs or -1),
-                                  return_as="generator_unordered", batch_size=1, pre_dispatch="all")
-            for i, ro in par(joblib.delayed(indexed)(i, specs[i]) for i in order):
-                out[i] = ro
-                if bar:
-                    bar.update(not ro.record["success"])
+    if client is None and n_jobs == 1:
+        for i in order:
+            arrived(*indexed(i, specs[i]))
+        return out
+    ctx = (joblib.parallel_config(backend="dask", client=client) if client is not None
+           else joblib.parallel_config(backend="loky", n_jobs=n_jobs))
+    with ctx:
+        par = joblib.Parallel(n_jobs=-1 if client is not None else n_jobs,
+                              return_as="generator_unordered", batch_size=1, pre_dispatch="all")
+        for i, ro in par(joblib.delayed(indexed)(i, specs[i]) for i in order):
+            arrived(i, ro)
     return out
