@@ -1,9 +1,12 @@
-"""Command line: ``python -m vs_lib check``, ``python -m vs_lib reproduce`` and ``python -m vs_lib exercises``."""
+"""Command line: ``python -m vs_lib check``, ``reproduce``, ``faults`` and ``exercises``."""
 
 from __future__ import annotations
 
 import argparse
 import sys
+
+#: Seconds ``reproduce --dask ADDRESS`` waits for the scheduler before it gives up with a one-line error.
+DASK_CONNECT_TIMEOUT_S = 10.0
 
 
 def _positive_int(text: str) -> int:
@@ -25,7 +28,8 @@ def main(argv=None) -> int:
     rep = sub.add_parser("reproduce", help="run the paper's comparative study and write results and figures",
                          description="Fly every method of the paper's comparison in every case over several "
                                      "seeds; write results.json, results.csv, results.md (tables and computed "
-                                     "verdicts on the paper's claims) and figures/ to --out.")
+                                     "verdicts on the paper's claims) and figures/ to --out, and records.jsonl "
+                                     "as the runs finish (what --resume continues from).")
     rep.add_argument("--quick", action="store_true",
                      help="1 seed and the first 3 segments (--segments) of the simulation track, every method and case")
     rep.add_argument("--segments", type=_positive_int, default=3,
@@ -45,6 +49,19 @@ def main(argv=None) -> int:
                      help="add the sigma^2 = 0.001 measurement noise to IBVS and IBVS-MPC too")
     rep.add_argument("--dask", metavar="ADDRESS", default=None,
                      help="run on the Dask scheduler at ADDRESS (e.g. tcp://host:8786) instead of local processes")
+    again = rep.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true",
+                       help="continue the study recorded in --out's records.jsonl: fly only the runs it lacks")
+    again.add_argument("--force", action="store_true",
+                       help="replace an earlier run's output in --out (only the files reproduce writes)")
+    flt = sub.add_parser("faults", help="fly every controller through the fault campaign and print its table",
+                         description="Fly IBVS, IBVS-MPC, ESKF-VMPC and ESKF-PRE-VMPC through every kind of fault "
+                                     "(dead camera, bursts, outliers, latency, wind, thrust map, solver faults, an "
+                                     "offset start) over several seeds and print how each run ended.")
+    flt.add_argument("--quick", action="store_true", help="one seed (64 runs) instead of four (256)")
+    flt.add_argument("--seeds", type=_positive_int, default=None, help="seeds per fault and controller")
+    flt.add_argument("--jobs", type=_positive_int, default=None, help="worker processes (default: every core)")
+    flt.add_argument("--out", default=None, help="also write faults.md and faults.json to this directory")
     exs = sub.add_parser("exercises", help="instructor check: every exercise's reference solution through its checker",
                          description="Run each exercise's reference solution through its checker (the answers "
                                      "VS_INSTRUCTOR=1 puts into the notebooks) and list the exercises.")
@@ -68,6 +85,14 @@ def main(argv=None) -> int:
         n_ok = sum(fb.passed for fb in results)
         print(f"{n_ok}/{len(results)} reference solutions pass their checks")
         return 0 if n_ok == len(results) else 1
+    if ns.command == "faults":
+        # lazy: each subcommand imports only what it runs, so `python -m vs_lib --help` answers at once
+        from vs_lib.study import faults
+        try:
+            return faults.main(quick=ns.quick, seeds=ns.seeds, jobs=ns.jobs, out_dir=ns.out)
+        except (ValueError, OSError) as exc:
+            print(f"vs_lib faults: {exc}", file=sys.stderr)
+            return 2
     if ns.command == "check":
         # lazy: each subcommand imports only what it runs, so `python -m vs_lib --help` answers at once
         from vs_lib.derivation.model_report import report
@@ -76,29 +101,53 @@ def main(argv=None) -> int:
         return 0 if ok else 1
     if ns.command == "reproduce":
         # lazy: each subcommand imports only what it runs, so `python -m vs_lib --help` answers at once
-        from vs_lib.study import StudyConfig, reproduce
+        from vs_lib.study import StudyConfig, reproduce, reproduction
         try:
             config = StudyConfig(quick=ns.quick, seeds=ns.seeds, weights=ns.weights, noise_for_all=ns.noise_for_all,
                                  quick_segments=ns.segments, tuning=ns.tuning, extended=ns.extended)
-        except ValueError as exc:
+            reproduction.check_out_dir(ns.out, resume=ns.resume, force=ns.force, cli=True)
+        except (ValueError, FileExistsError) as exc:
             print(f"vs_lib reproduce: {exc}", file=sys.stderr)
             return 2
-        print(f"vs_lib reproduce: {config.describe()}", flush=True)
         client = None
         if ns.dask:
-            # lazy: Dask is an optional extra (vs-workbook[cluster]), needed only with --dask
-            from distributed import Client
-            client = Client(ns.dask)
+            try:
+                # lazy: Dask is an optional extra (vs-workbook[cluster]), needed only with --dask
+                from distributed import Client
+            except ImportError as exc:
+                print(f"vs_lib reproduce: --dask needs the 'distributed' package (vs-workbook[cluster]): {exc}",
+                      file=sys.stderr)
+                return 2
+            try:
+                client = Client(ns.dask, timeout=DASK_CONNECT_TIMEOUT_S)
+            except (OSError, TimeoutError, ValueError) as exc:
+                msg = " ".join(str(exc).split()) or type(exc).__name__
+                print(f"vs_lib reproduce: --dask must be the address of a reachable Dask scheduler, got {ns.dask!r}: "
+                      f"{msg}", file=sys.stderr)
+                return 2
+        print(f"vs_lib reproduce: {config.describe()}", flush=True)
         try:
-            res = reproduce(ns.out, config, jobs=ns.jobs, client=client)
+            res = reproduce(ns.out, config, jobs=ns.jobs, client=client, resume=ns.resume, force=ns.force)
+        except reproduction.StudyInterrupted as exc:
+            print(f"\nvs_lib reproduce: {exc}", file=sys.stderr)
+            return 130
+        except KeyboardInterrupt:
+            print("\nvs_lib reproduce: interrupted before the first run; nothing was flown", file=sys.stderr)
+            return 130
+        except (reproduction.ResumeError, FileExistsError) as exc:
+            print(f"vs_lib reproduce: {exc}", file=sys.stderr)
+            return 2
         finally:
             if client is not None:
                 client.close()
         n_fail = sum(not r["success"] for r in res.records)
-        print(f"{len(res.records)} runs ({n_fail} failed) in {res.wall_time_s:.0f} s; wrote {len(res.files)} files "
-              f"to {ns.out}/")
+        resumed = f", {res.resumed} read from records.jsonl" if res.resumed else ""
+        print(f"{len(res.records)} runs ({n_fail} failed{resumed}) in {res.wall_time_s:.0f} s; wrote "
+              f"{len(res.files)} files to {ns.out}/")
         for c in res.claims:
             print(f"  claim ({c.key}): {c.verdict}")
+        for e in res.figure_errors:
+            print(f"  figures: {e}")
         return 0
     return 2  # pragma: no cover
 

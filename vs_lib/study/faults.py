@@ -16,8 +16,9 @@ sorts every run into one outcome:
   log's lateral offsets (0 by the completion rule; checked, not assumed).
 
 Solver faults (:class:`FaultySolver`) go in through the MPC controllers'
-``solver_wrapper`` seam, for 200 solves from the 100th on (30 for the late
-solver; the solver then recovers); they do not apply to IBVS, which has no solver, and it does not
+``solver_wrapper`` seam, after 3 s of solves, for 2 s of solves (at the
+controller's solve rate: every tick for ESKF-PRE-VMPC, every frame for the
+others; 30 solves for the late solver); the solver then recovers; they do not apply to IBVS, which has no solver, and it does not
 fly them. Whether holding is physically possible is said per fault
 (``FaultKind.holdable``): a crash in a holdable fault is a failure of the
 failsafe, not of physics.
@@ -39,6 +40,7 @@ from vs_lib.controllers.ocp import SolveStats
 from vs_lib.controllers.registry import make_controller
 from vs_lib.sim import scenarios
 from vs_lib.sim.completion import off_pipe_outcome
+from vs_lib.study.records import save_json, save_text
 from vs_lib.world.pipeline import Pipeline
 from vs_lib.world.wind import ConstantWindParams, GaussianGustParams
 
@@ -126,8 +128,8 @@ class FaultKind:
         ``changes(scenario) -> scenario`` applies the fault to the mission.
     solver : str or None
         A solver fault of :data:`SOLVER_FAULTS`.
-    solver_calls : int
-        How many solves it lasts, from the 100th on.
+    solver_calls : int or None
+        How many solves it lasts; None: :data:`SOLVER_FAULT_S` of solves.
     """
 
     key: str
@@ -135,7 +137,7 @@ class FaultKind:
     holdable: bool = True
     changes: Callable | None = None
     solver: str | None = None
-    solver_calls: int = 200
+    solver_calls: int | None = None
 
 
 def _camera(**kw):
@@ -144,6 +146,10 @@ def _camera(**kw):
 
 #: Start of the mid-run camera outage, s (after the vehicle has settled onto the pipe).
 OUTAGE_START_S = 3.0
+
+#: A solver fault begins after this much solving, s (the solve count at the controller's solve rate), and
+#: lasts :data:`SOLVER_FAULT_S`.
+SOLVER_FAULT_START_S, SOLVER_FAULT_S = 3.0, 2.0
 
 #: The faults of the campaign (and "none", the reference).
 FAULTS = (
@@ -171,10 +177,9 @@ FAULTS = (
     FaultKind("thrust-1.3", "thrust map 1.3: the motors make 130 % of the commanded thrust",
               changes=lambda sc: sc.replace(vehicle=dataclasses.replace(sc.vehicle, thrust_map_gain=1.3))),
     FaultKind("start-1m-off", "start 1 m beside the pipe's axis", changes=lambda sc: sc.replace(start_lateral=1.0)),
-    FaultKind("solver-raise", "the solver raises for 200 calls from its 100th", solver="raise"),
-    FaultKind("solver-nan", "the solver returns NaN, flagged a success, for 200 calls from its 100th",
-              solver="nan"),
-    FaultKind("solver-garbage", "the solver returns 5x-bound garbage, flagged a success, for 200 calls",
+    FaultKind("solver-raise", "the solver raises for 2 s of solves", solver="raise"),
+    FaultKind("solver-nan", "the solver returns NaN, flagged a success, for 2 s of solves", solver="nan"),
+    FaultKind("solver-garbage", "the solver returns 5x-bound garbage, flagged a success, for 2 s of solves",
               solver="garbage"),
     FaultKind("solver-late", "the solver answers 80 ms late (past a tick and a frame period) for 30 calls",
               solver="late", solver_calls=30),
@@ -220,8 +225,12 @@ def fly_fault(fault: FaultKind, controller: str, seed: int) -> dict:
     ctrl = make_controller(controller)
     if fault.solver is not None:
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7]))
-        ctrl.solver_wrapper = lambda ocp: FaultySolver(ocp, fault.solver, first_call=100,
-                                                       n_calls=fault.solver_calls, rng=rng, late_s=0.08)
+        # solves per second: every tick for ESKF-PRE-VMPC, every frame for the others
+        rate = sc.state_sensor.rate_hz if controller == "eskf-pre-vmpc" else sc.camera_sensor.rate_hz
+        first = round(SOLVER_FAULT_START_S * rate)
+        n = fault.solver_calls if fault.solver_calls is not None else round(SOLVER_FAULT_S * rate)
+        ctrl.solver_wrapper = lambda ocp: FaultySolver(ocp, fault.solver, first_call=first, n_calls=n, rng=rng,
+                                                       late_s=0.08)
     rec = {"fault": fault.key, "controller": controller, "seed": int(seed), "holdable": fault.holdable,
            "outcome": EXCEPTION, "failure_reason": None, "off_pipe_s": math.nan, "success_off_pipe": False,
            "failsafe_holds": 0, "sim_time_s": math.nan, "wall_time_s": math.nan, "error": None}
@@ -358,3 +367,27 @@ def campaign_markdown(records, wall_time_s: float, quick: bool) -> str:
     parts += [f"- `{f.key}`: {f.description}" + ("" if f.holdable else " (holding not possible)") for f in FAULTS
               if f.key in set(r["fault"] for r in records)]
     return "\n".join(parts) + "\n"
+
+
+def main(quick: bool = False, seeds: int | None = None, jobs: int | None = None, out_dir=None) -> int:
+    """``python -m vs_lib faults``: fly the campaign, print its report, write it to ``out_dir`` if given.
+
+    Returns the exit code: 0 when no exception escaped the runner, no run crashed in a holdable fault and
+    no success spent more than 1 s off the pipe; 1 otherwise.
+    """
+    if out_dir is not None:
+        if os.path.exists(out_dir) and not os.path.isdir(out_dir):
+            raise ValueError(f"--out must be a directory, got the file {out_dir!r}")
+        os.makedirs(out_dir, exist_ok=True)
+    runs = campaign_runs(quick, seeds)
+    print(f"vs_lib faults: {len(runs)} runs ({'quick' if quick else 'full'} campaign)", flush=True)
+    t0 = time.perf_counter()
+    records = run_campaign(quick, seeds, jobs)
+    text = campaign_markdown(records, time.perf_counter() - t0, quick)
+    print(text, end="")
+    if out_dir is not None:
+        save_text(os.path.join(out_dir, "faults.md"), text)
+        save_json(records, os.path.join(out_dir, "faults.json"), {"quick": quick, "runs": len(records)})
+    fig = campaign_figures(records)
+    ok = fig["exceptions"] == 0 and fig["crashes_holdable"] == 0 and fig["successes_off_pipe"] == 0
+    return 0 if ok else 1

@@ -37,16 +37,18 @@ class VelocityAutopilotParams:
         4.0, MPC_Z_VEL_I_ACC = 2.0.
     vel_integral_limit_xy, vel_integral_limit_z : float
         Clamp of the integrator outputs, m/s^2 (>= 0): horizontal norm and
-        vertical magnitude. Invented: 3 m/s^2 each, enough to absorb a 30 %
-        thrust-mapping error or a 3 m/s wind on the Iris.
+        vertical magnitude. Invented: 5 m/s^2 each, enough for a thrust map
+        from 0.66 up (1 / (1 - 5/g)) and a steady wind of about 13 m/s on the
+        Iris (its drag is 0.37 (m/s^2)/(m/s)); the integrators are added after
+        the bounds below, as PX4's hover-thrust estimate is.
     max_acc_xy : float
-        Bound on the horizontal acceleration demand (norm), m/s^2 (> 0). PX4
-        MPC_ACC_HOR = 3.0 (which PX4 applies in its setpoint smoothing; here it
-        clamps the PI output).
+        Bound on the proportional horizontal acceleration demand (norm), m/s^2
+        (> 0). PX4 MPC_ACC_HOR = 3.0 (which PX4 applies in its setpoint
+        smoothing; here it clamps the P part of the PI output).
     max_acc_up, max_acc_down : float
-        Bounds on the vertical acceleration demand, m/s^2; up > 0, down in
-        (0, g) so the demanded thrust stays positive. PX4 MPC_ACC_UP_MAX = 4,
-        MPC_ACC_DOWN_MAX = 3.
+        Bounds on the proportional vertical acceleration demand, m/s^2; up > 0,
+        down in (0, g). PX4 MPC_ACC_UP_MAX = 4, MPC_ACC_DOWN_MAX = 3. The
+        demanded vertical force is kept at 0.1 m g or more.
     max_tilt : float
         Largest tilt of the demanded thrust from the vertical, rad, in
         (0, pi/2). PX4 MPC_TILTMAX_AIR = 45 deg.
@@ -73,8 +75,8 @@ class VelocityAutopilotParams:
     vel_ki_xy: float = 0.4
     vel_kp_z: float = 4.0
     vel_ki_z: float = 2.0
-    vel_integral_limit_xy: float = 3.0
-    vel_integral_limit_z: float = 3.0
+    vel_integral_limit_xy: float = 5.0
+    vel_integral_limit_z: float = 5.0
     max_acc_xy: float = 3.0
     max_acc_up: float = 4.0
     max_acc_down: float = 3.0
@@ -215,16 +217,21 @@ class VelocityAutopilot:
             iy *= P.vel_integral_limit_xy / nrm
         iz = min(max(self._iz + P.vel_ki_z * ez * dt, -P.vel_integral_limit_z), P.vel_integral_limit_z)
         self._ix, self._iy, self._iz = ix, iy, iz
-        ax = P.vel_kp_xy * ex + ix
-        ay = P.vel_kp_xy * ey + iy
-        az = min(max(P.vel_kp_z * ez + iz, -P.max_acc_down), P.max_acc_up)
+        # The bounds apply to the proportional demand; the integrators (the wind's and the thrust
+        # map's steady share, PX4's hover-thrust estimate) add on top, bounded by their own limits,
+        # so that a velocity hold can carry a steady 8 m/s wind or a thrust map of 0.7.
+        ax = P.vel_kp_xy * ex
+        ay = P.vel_kp_xy * ey
         nrm = math.hypot(ax, ay)
         if nrm > P.max_acc_xy:
             ax *= P.max_acc_xy / nrm
             ay *= P.max_acc_xy / nrm
+        ax += ix
+        ay += iy
+        az = min(max(P.vel_kp_z * ez, -P.max_acc_down), P.max_acc_up) + iz
 
         # 2. thrust vector, tilt limited with vertical priority
-        fx, fy, fz = m * ax, m * ay, m * (az + GRAVITY)
+        fx, fy, fz = m * ax, m * ay, m * max(az + GRAVITY, 0.1 * GRAVITY)
         fxy = math.hypot(fx, fy)
         fxy_max = fz * math.tan(P.max_tilt)
         if fxy > fxy_max:
