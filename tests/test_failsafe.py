@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import numpy as np
 import pytest
@@ -171,7 +172,6 @@ def test_the_guard_clamps_small_violations_and_counts_them():
 def test_a_slow_solve_is_a_deadline_miss_and_a_ctrl_c_still_interrupts():
     class Slow(_FakeOcp):
         def solve(self, x0, p, u_guess=None):
-            import time   # noqa: PLC0415 - test helper
             time.sleep(0.02)
             return np.zeros(3) + [0.0, 0.0, 5.0], _stats()
     g = SolverGuard(LB, UB, tick_s=0.01)
