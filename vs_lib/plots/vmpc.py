@@ -281,6 +281,11 @@ class HorizonRecorder:
     def events(self) -> dict:
         return self.controller.events() if hasattr(self.controller, "events") else {}
 
+    @property
+    def failsafe(self):
+        """The wrapped controller's failsafe (its aborts end the run, its transitions are logged), or None."""
+        return getattr(self.controller, "failsafe", None)
+
 
 # ---------------------------------------------------------------------------
 # Inputs, solve times
