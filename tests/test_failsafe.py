@@ -299,3 +299,15 @@ def test_ibvs_holds_instead_of_flying_its_last_command_blind(short):
     assert np.all(log.cmd_v[blind] == 0.0)
     assert m["ctrl_failsafe_holds_blind"] == 1 and m["ctrl_failsafe_resumes"] == 1
     assert m["success"], m["failure_reason"]
+
+
+@pytest.mark.parametrize("rate", [0.0, 0.25, 0.5, 0.75, 1.0])
+def test_every_outlier_rate_ends_in_tracking_a_hold_or_a_named_failure(short, rate):
+    """Issue item 2: from 0 to 100 % outliers, never an exception or a crash; the outcome is named."""
+    sc = _camera(short, p_outlier=rate, outlier_shift_px=300.0).replace(t_max=6.0)
+    res = sim.run(sc, VMPCController(prediction=True), seed=2)
+    reason = res.metrics["failure_reason"]
+    assert reason in (None, sim.TIMEOUT) or reason.startswith(("failsafe:", sim.LOST, sim.LEFT_PIPE, sim.OFF_PIPE)), \
+        reason
+    mode = res.log.diagnostics["failsafe_mode"]
+    assert np.all(np.isin(mode[np.isfinite(mode)], (0.0, 1.0, 2.0, 3.0)))
