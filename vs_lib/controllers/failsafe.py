@@ -229,11 +229,16 @@ class Failsafe:
         return float(MODES.index(self.mode))
 
     def events(self) -> dict:
-        """Counters for the run's metrics: holds and hold ticks per cause, resumes, aborts, transitions."""
+        """Counters for the run's metrics: holds and hold ticks per cause, resumes, aborts, transitions,
+        and the solver and blind holds under the names the study's records read."""
         out = {f"failsafe_holds_{c}": self.holds[c] for c in CAUSES}
         out.update({f"failsafe_hold_ticks_{c}": self.hold_ticks[c] for c in CAUSES})
         out["failsafe_wait_ticks"] = self.ticks[WAIT]
         out["failsafe_resumes"] = sum(tr.source == HOLD and tr.target == TRACK for tr in self.transitions)
         out["failsafe_aborts"] = int(self.mode == ABORT)
         out["failsafe_transitions"] = len(self.transitions)
+        # the names the study's records read (vs_lib.study.sweeps.RECORD_FIELDS): solver and blind holds
+        out["hover_fallbacks"] = self.holds[SOLVER]
+        out["blind_hover_episodes"] = self.holds[BLIND]
+        out["blind_hover_ticks"] = self.hold_ticks[BLIND]
         return out

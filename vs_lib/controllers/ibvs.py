@@ -148,6 +148,4 @@ class IBVSController:
                 "failsafe_mode": self.failsafe.mode_code}
 
     def events(self) -> dict:
-        fs = self.failsafe.events()
-        return {"blind_hover_episodes": fs["failsafe_holds_blind"],
-                "blind_hover_ticks": fs["failsafe_hold_ticks_blind"], **fs}
+        return self.failsafe.events()

@@ -194,10 +194,6 @@ class IBVSMPCController:
                 "failsafe_mode": self.failsafe.mode_code}
 
     def events(self) -> dict:
-        fs = self.failsafe.events()
         return {"solves": self.n_solves, "solver_failures": self.n_failures,
-                "hover_fallbacks": fs["failsafe_holds_solver"],
                 "qp_fallbacks": getattr(self.ocp, "n_qp_fallbacks", 0),
-                "blind_hover_episodes": fs["failsafe_holds_blind"],
-                "blind_hover_ticks": fs["failsafe_hold_ticks_blind"],
-                **self.guard.events(), **fs}
+                **self.guard.events(), **self.failsafe.events()}

@@ -41,6 +41,7 @@ from vs_lib.controllers.registry import make_controller
 from vs_lib.sim import scenarios
 from vs_lib.sim.completion import off_pipe_outcome
 from vs_lib.study.records import save_json, save_text
+from vs_lib.study.sweeps import effective_jobs
 from vs_lib.world.pipeline import Pipeline
 from vs_lib.world.wind import ConstantWindParams, GaussianGustParams
 
@@ -281,10 +282,7 @@ def run_campaign(quick: bool = False, seeds: int | None = None, jobs: int | None
                  controllers=None) -> list[dict]:
     """Fly a campaign (:func:`campaign_runs`) on ``jobs`` processes (None: every core); the records in run order."""
     runs = campaign_runs(quick, seeds, faults, controllers)
-    cores = os.cpu_count() or 1
-    if jobs is not None and not (isinstance(jobs, int) and jobs >= 1):
-        raise ValueError(f"jobs must be None or an integer >= 1, got {jobs!r}")
-    n_jobs = min(jobs or cores, cores, len(runs))
+    n_jobs = effective_jobs(jobs, len(runs))
     if n_jobs <= 1:
         return [fly_fault(f, c, s) for f, c, s in runs]
     return list(joblib.Parallel(n_jobs=n_jobs)(joblib.delayed(fly_fault)(f, c, s) for f, c, s in runs))
