@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from vs_lib.plots import style
-from vs_lib.plots.world import plot_track_3d
+from vs_lib.plots.world import draw_track_3d, fit_track_3d_box
 
 #: Palette keys (:mod:`vs_lib.plots.style`) of the three world / body axes.
 AXIS_KEYS = ("x", "y", "z")
@@ -152,7 +152,8 @@ def plot_path_over_pipe(pipeline, log, ax=None):
     pipe under it (horizontally nearest axis point), so the projection shows
     where over the pipe the vehicle flew; a green dot marks the start, a
     black cross the end (where the mission stopped: done, failed or out of
-    time).
+    time). :class:`PathOverPipe` draws it, and draws another flight into
+    the same artists.
 
     Parameters
     ----------
@@ -165,26 +166,96 @@ def plot_path_over_pipe(pipeline, log, ax=None):
     -------
     mpl_toolkits.mplot3d.axes3d.Axes3D
     """
+    path = _flown_path(log)
+    return PathOverPipe(pipeline, ax).update(log, path).ax
 
+
+def _flown_path(log) -> np.ndarray:
+    """``log.p`` as positions (K >= 1, 3), or a ValueError."""
     path = np.asarray(log.p, dtype=float)
     if path.ndim != 2 or path.shape[1] != 3 or len(path) == 0:
         raise ValueError(f"log.p must hold positions of shape (K >= 1, 3), got {path.shape}")
-    if ax is None:
-        ax = style.new_axes((7.5, 5.5), projection="3d")
-    elif getattr(ax, "name", "") != "3d":
-        raise ValueError("ax must be a 3D Axes (projection='3d')")
-    plot_track_3d(pipeline, ax=ax, path=path)
-    # Drop lines from the path to the top of the pipe under it, every DROP_STEP m of flown
-    # distance: in a 3D projection they show where over the pipe the vehicle is.
-    along = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))]
-    picks = np.searchsorted(along, np.arange(0.0, along[-1] + 1e-9, DROP_STEP))
-    for k in np.unique(np.minimum(picks, len(path) - 1)):
-        top = pipeline.nearest_xy(path[k])[1][2] + 0.5 * pipeline.D
-        ax.plot([path[k, 0]] * 2, [path[k, 1]] * 2, [path[k, 2], top], color=style.color("drop_line"),
-                linewidth=0.6)
-    ax.plot([], [], color=style.color("drop_line"), linewidth=0.6,
-            label=f"drop to the pipe top (every {DROP_STEP:g} m)")
-    ax.plot(path[:1, 0], path[:1, 1], path[:1, 2], "o", color=style.color("start"), markersize=5, label="start")
-    ax.plot(path[-1:, 0], path[-1:, 1], path[-1:, 2], "x", color=style.color("end"), markersize=7, label="end")
-    ax.legend(loc="upper left", fontsize=8)
-    return ax
+    return path
+
+
+class PathOverPipe:
+    """The artists of :func:`plot_path_over_pipe`: the pipe drawn once, the flight redrawn by :meth:`update`.
+
+    Parameters
+    ----------
+    pipeline : vs_lib.world.pipeline.Pipeline
+    ax : mpl_toolkits.mplot3d.axes3d.Axes3D, optional
+        A 3D Axes; by default a new Figure (no pyplot state) with one.
+
+    Attributes
+    ----------
+    ax : mpl_toolkits.mplot3d.axes3d.Axes3D
+    path : mpl_toolkits.mplot3d.art3d.Line3D
+        The flown path (label "vehicle").
+    drops : list of mpl_toolkits.mplot3d.art3d.Line3D
+        One drop line per :data:`DROP_STEP` m of flown distance.
+    start, end : mpl_toolkits.mplot3d.art3d.Line3D
+        The start and end markers.
+    """
+
+    def __init__(self, pipeline, ax=None):
+        if ax is None:
+            ax = style.new_axes((7.5, 5.5), projection="3d")
+        elif getattr(ax, "name", "") != "3d":
+            raise ValueError("ax must be a 3D Axes (projection='3d')")
+        self.ax = ax
+        self.pipeline = pipeline
+        self._bounds = draw_track_3d(pipeline, ax)
+        (self.path,) = ax.plot([], [], [], color=style.color("path"), linewidth=1.2, label="vehicle")
+        # What the track alone spans: update() starts the data limits from here for each flight.
+        self._xy_lim, self._z_lim = ax.xy_dataLim.frozen(), ax.zz_dataLim.frozen()
+        self.drops = []
+        ax.plot([], [], color=style.color("drop_line"), linewidth=0.6,
+                label=f"drop to the pipe top (every {DROP_STEP:g} m)")
+        (self.start,) = ax.plot([], [], [], "o", color=style.color("start"), markersize=5, label="start")
+        (self.end,) = ax.plot([], [], [], "x", color=style.color("end"), markersize=7, label="end")
+        ax.legend(loc="upper left", fontsize=8)
+
+    def update(self, log, path=None) -> PathOverPipe:
+        """Draw the flight of ``log`` (its positions ``log.p``, or ``path`` (K, 3) when given) into the artists.
+
+        Returns
+        -------
+        PathOverPipe
+            ``self``.
+        """
+        path = _flown_path(log) if path is None else path
+        ax, pipeline = self.ax, self.pipeline
+        # Drop lines from the path to the top of the pipe under it, every DROP_STEP m of flown
+        # distance: in a 3D projection they show where over the pipe the vehicle is.
+        along = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))]
+        picks = np.searchsorted(along, np.arange(0.0, along[-1] + 1e-9, DROP_STEP))
+        ends = [(path[k], pipeline.nearest_xy(path[k])[1][2] + 0.5 * pipeline.D)
+                for k in np.unique(np.minimum(picks, len(path) - 1))]
+        self._drop_lines(len(ends))
+        for line, (p, top) in zip(self.drops, ends):
+            line.set_data_3d([p[0]] * 2, [p[1]] * 2, [p[2], top])
+        self.path.set_data_3d(path[:, 0], path[:, 1], path[:, 2])
+        self.start.set_data_3d(path[:1, 0], path[:1, 1], path[:1, 2])
+        self.end.set_data_3d(path[-1:, 0], path[-1:, 1], path[-1:, 2])
+        # The limits a new figure gets: the track's, widened by each drawn line (as each plot call does).
+        ax.xy_dataLim.set(self._xy_lim)
+        ax.zz_dataLim.set(self._z_lim)
+        tops = np.array([[p[0], p[1], top] for p, top in ends])
+        pts = np.vstack([path, tops])
+        ax.auto_scale_xyz(pts[:, 0], pts[:, 1], pts[:, 2], had_data=True)
+        fit_track_3d_box(ax, self._bounds, path)
+        return self
+
+    def _drop_lines(self, n: int) -> None:
+        """Keep ``n`` drop lines, drawn (as in a new figure) before the start and end markers."""
+        while len(self.drops) > n:
+            self.drops.pop().remove()
+        if len(self.drops) < n:
+            for marker in (self.start, self.end):
+                marker.remove()
+            while len(self.drops) < n:
+                (line,) = self.ax.plot([], [], [], color=style.color("drop_line"), linewidth=0.6)
+                self.drops.append(line)
+            for marker in (self.start, self.end):
+                self.ax.add_line(marker)

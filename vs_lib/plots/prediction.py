@@ -28,8 +28,11 @@ from __future__ import annotations
 
 import math
 
+import matplotlib
 import numpy as np
+from matplotlib.font_manager import FontProperties
 from matplotlib.patches import Rectangle
+from matplotlib.transforms import offset_copy
 
 from vs_lib.analysis.errors import estimate_error, estimate_rmse
 from vs_lib.model.features import points_from_chi
@@ -160,55 +163,157 @@ def draw_midlines(camera, rows, chi_true, chi_detected=None, chi_predicted=None,
 
     chis = {"true": _check_chi("chi_true", chi_true), "detected": _check_chi("chi_detected", chi_detected),
             "estimated": _check_chi("chi_predicted", chi_predicted)}
-    edges = _edges(edges_px)
-    if ax is None:
-        ax = style.new_axes((6.4, 6.4 * camera.height / camera.width + 1.3))
-    W, H = camera.width, camera.height
-    ax.add_patch(Rectangle((0, 0), W, H, facecolor=style.color("image_background"),
-                           edgecolor=style.color("image_frame"), linewidth=1.0, zorder=0))
-    clip = Rectangle((0, 0), W, H, transform=ax.transData, facecolor="none")
+    view = MidlineView(camera, rows, ax=ax, edges_px=edges_px, edges_label=edges_label)
+    view.show(chis["true"], chis["detected"], chis["estimated"], title=title)
+    return view.ax
 
-    def line(u, v, key, **kw):
-        (ln,) = ax.plot(u, v, color=style.color(PALETTE_KEYS[key]), label=kw.pop("label", LABELS[key]), **kw)
-        ln.set_clip_path(clip)
+
+#: Line style of each midline of :func:`draw_midlines` (the true one dashed and on top).
+MIDLINE_STYLES = {"true": dict(linestyle="--", linewidth=2.0, zorder=6),
+                  "detected": dict(linewidth=2.0, zorder=4),
+                  "estimated": dict(linewidth=2.0, zorder=5)}
+
+
+def _xlabel_depth() -> float:
+    """How far an Axes' x tick labels and x label reach below it, points (from the rcParams)."""
+    rc = matplotlib.rcParams
+    tick = FontProperties(size=rc["xtick.labelsize"]).get_size_in_points()
+    label = FontProperties(size=rc["axes.labelsize"]).get_size_in_points()
+    return (rc["xtick.major.size"] + rc["xtick.major.pad"] + LINE_HEIGHT * tick + rc["axes.labelpad"]
+            + LINE_HEIGHT * label)
+
+
+#: Height of a line of text, in font sizes.
+LINE_HEIGHT = 1.2
+
+
+class MidlineView:
+    """The artists of :func:`draw_midlines`: the image drawn once, the midlines redrawn by :meth:`show`.
+
+    The image (its background, the edges, the feature rows, the centre line,
+    the pixel axes) is drawn on creation; :meth:`show` draws the true,
+    detected and estimated midlines, the text box, the title and the legend
+    of one instant. A midline is created the first time it is shown and
+    hidden while it is left out, so a view shown once holds the same artists
+    as :func:`draw_midlines` draws.
+
+    Parameters
+    ----------
+    camera : vs_lib.model.camera.Camera
+    rows : vs_lib.model.features.FeatureRows or None
+    ax : matplotlib.axes.Axes, optional
+        By default a new Figure (not pyplot's) with one Axes.
+    edges_px, edges_label
+        As for :func:`draw_midlines`.
+
+    Attributes
+    ----------
+    ax : matplotlib.axes.Axes
+    midlines : dict of str -> matplotlib.lines.Line2D
+        The midlines created so far, by key of :data:`LABELS` (``"true"``, ``"detected"``, ``"estimated"``).
+    text : matplotlib.text.Text or None
+        The text box (None until a midline is shown).
+    """
+
+    def __init__(self, camera, rows, ax=None, edges_px=None, edges_label=None):
+        edges = _edges(edges_px)
+        if ax is None:
+            ax = style.new_axes((6.4, 6.4 * camera.height / camera.width + 1.3))
+        self.ax, self.camera = ax, camera
+        W, H = camera.width, camera.height
+        ax.add_patch(Rectangle((0, 0), W, H, facecolor=style.color("image_background"),
+                               edgecolor=style.color("image_frame"), linewidth=1.0, zorder=0))
+        self._clip = Rectangle((0, 0), W, H, transform=ax.transData, facecolor="none")
+        self._fixed = []                 # the lines with a legend entry that every instant shows
+        for i, e in enumerate(edges):
+            ln = self._line(e[:, 0], e[:, 1], "edges", linewidth=1.6, zorder=2,
+                            label=(edges_label or LABELS["edges"]) if i == 0 else "_nolegend_")
+            if i == 0:
+                self._fixed.append(ln)
+        if rows is not None:
+            for i, v in enumerate((rows.center, rows.front)):
+                ln = self._line([0, W], [v, v], "rows", linestyle=":", linewidth=0.8, zorder=1,
+                                label=LABELS["rows"] if i == 0 else "_nolegend_")
+                if i == 0:
+                    self._fixed.append(ln)
+        self._fixed.append(self._line([camera.cu, camera.cu], [0, H], "centre", linewidth=1.4, zorder=3))
+        self.midlines = {}
+        self.text = None
+        self._legend_keys = None
+        margin = 0.02 * W
+        ax.set_xlim(-margin, W + margin)
+        ax.set_ylim(H + margin, -margin)      # v down, like an image
+        ax.set_aspect("equal")
+        ax.set_xlabel("u (px)")
+        ax.set_ylabel("v (px)")
+        # The legend hangs below the x label, at a distance in points (not a fraction of the Axes,
+        # which runs into the label on a small Axes).
+        self._below_xlabel = offset_copy(ax.transAxes, fig=ax.get_figure(root=True), y=-_xlabel_depth(),
+                                         units="points")
+
+    def _line(self, u, v, key, **kw):
+        (ln,) = self.ax.plot(u, v, color=style.color(PALETTE_KEYS[key]), label=kw.pop("label", LABELS[key]), **kw)
+        ln.set_clip_path(self._clip)
         return ln
 
-    for i, e in enumerate(edges):
-        line(e[:, 0], e[:, 1], "edges", linewidth=1.6, zorder=2,
-             label=(edges_label or LABELS["edges"]) if i == 0 else "_nolegend_")
-    if rows is not None:
-        for i, v in enumerate((rows.center, rows.front)):
-            line([0, W], [v, v], "rows", linestyle=":", linewidth=0.8, zorder=1,
-                 label=LABELS["rows"] if i == 0 else "_nolegend_")
-    line([camera.cu, camera.cu], [0, H], "centre", linewidth=1.4, zorder=3)
-    styles = {"true": dict(linestyle="--", linewidth=2.0, zorder=6),
-              "detected": dict(linewidth=2.0, zorder=4),
-              "estimated": dict(linewidth=2.0, zorder=5)}
-    text = []
-    for key in ("true", "detected", "estimated"):
-        c = chis[key]
-        if c is None:
-            continue
-        u, v = midline_pixels(camera, c)
-        line(u, v, key, **styles[key])
-        text.append(rf"{key}: $\theta - \pi/2$ = {math.degrees(c[0] - math.pi / 2):+.1f}$^\circ$, "
-                    rf"$r$ = {c[1]:+.3f}")
-    if text:
-        ax.text(0.015, 0.975, "\n".join(text), transform=ax.transAxes, va="top", ha="left", fontsize=8,
-                color="white", zorder=9,
-                bbox=dict(boxstyle="round", facecolor="black", alpha=0.6, edgecolor=style.color("image_frame")))
-    margin = 0.02 * W
-    ax.set_xlim(-margin, W + margin)
-    ax.set_ylim(H + margin, -margin)      # v down, like an image
-    ax.set_aspect("equal")
-    ax.set_xlabel("u (px)")
-    ax.set_ylabel("v (px)")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3, fontsize=8,
-              facecolor=style.color("image_background"), edgecolor=style.color("image_frame"), labelcolor="white",
-              framealpha=1.0)
-    if title is not None:
-        ax.set_title(title)
-    return ax
+    @property
+    def artists(self) -> list:
+        """What :meth:`show` changes: the midlines created so far, the text box and the title."""
+        return [*self.midlines.values(), *([self.text] if self.text is not None else []), self.ax.title]
+
+    def show(self, chi_true, chi_detected=None, chi_predicted=None, title=None) -> bool:
+        """Draw the midlines of one instant (each ``chi`` a ``(theta, r)`` pair or None to leave it out).
+
+        Parameters
+        ----------
+        chi_true, chi_detected, chi_predicted : array_like (2,) or None
+            As for :func:`draw_midlines`.
+        title : str, optional
+
+        Returns
+        -------
+        bool
+            Whether the legend's entries changed (which midlines are shown), so that the space
+            around the Axes may have to be laid out again.
+        """
+        chis = {"true": _check_chi("chi_true", chi_true), "detected": _check_chi("chi_detected", chi_detected),
+                "estimated": _check_chi("chi_predicted", chi_predicted)}
+        text = []
+        for key in ("true", "detected", "estimated"):
+            c = chis[key]
+            line = self.midlines.get(key)
+            if c is None:
+                if line is not None:
+                    line.set_visible(False)
+                continue
+            u, v = midline_pixels(self.camera, c)
+            if line is None:
+                self.midlines[key] = self._line(u, v, key, **MIDLINE_STYLES[key])
+            else:
+                line.set_data(u, v)
+                line.set_visible(True)
+            text.append(rf"{key}: $\theta - \pi/2$ = {math.degrees(c[0] - math.pi / 2):+.1f}$^\circ$, "
+                        rf"$r$ = {c[1]:+.3f}")
+        if text and self.text is None:
+            self.text = self.ax.text(0.015, 0.975, "", transform=self.ax.transAxes, va="top", ha="left",
+                                     fontsize=8, color="white", zorder=9,
+                                     bbox=dict(boxstyle="round", facecolor="black", alpha=0.6,
+                                               edgecolor=style.color("image_frame")))
+        if self.text is not None:
+            self.text.set_text("\n".join(text))
+            self.text.set_visible(bool(text))
+        shown = tuple(key for key in ("true", "detected", "estimated") if chis[key] is not None)
+        changed = shown != self._legend_keys
+        if changed:
+            self._legend_keys = shown
+            self.ax.legend(handles=[*self._fixed, *(self.midlines[key] for key in shown)],
+                           loc="upper center", bbox_to_anchor=(0.5, 0.0), bbox_transform=self._below_xlabel,
+                           ncol=3, fontsize=8,
+                           facecolor=style.color("image_background"), edgecolor=style.color("image_frame"),
+                           labelcolor="white", framealpha=1.0)
+        if title is not None:
+            self.ax.set_title(title)
+        return changed
 
 
 def plot_prediction_error(log, ax=None):

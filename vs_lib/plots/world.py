@@ -12,11 +12,27 @@ from __future__ import annotations
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 from vs_lib.plots import style
 
 #: Spacing of the cross-sections of the 3D tube, m of arc (at least 8 along the pipe).
 TUBE_STEP = 0.5
+#: Smallest height of the box of a 3D track view, as a fraction of its horizontal span (z is stretched to it).
+MIN_Z_BOX = 0.2
+#: Tick intervals of the z axis of a 3D track view for a box as tall as it is wide (the x and y axes get about 7);
+#: a flatter box gets proportionally fewer.
+Z_BINS_PER_SPAN = 6
+#: Fewest tick intervals of that z axis.
+MIN_Z_BINS = 2
+#: Nice steps of those z ticks (m, times a power of ten).
+Z_TICK_STEPS = (1, 2, 5, 10)
+#: Space between the x and y tick labels of a 3D track view and the axis labels, points: the labels
+#: sit beside the long tick labels of a flat box, not over them.
+AXIS_LABEL_PAD_3D = 14.0
+#: Space between the z tick labels of a 3D track view and the z label, points: mplot3d puts the z label of
+#: a flat box far out beside the box (next to whatever is drawn there); this keeps it by its ticks.
+Z_LABEL_PAD_3D = -3.0
 
 
 def _path(path) -> np.ndarray | None:
@@ -192,6 +208,27 @@ def plot_track_3d(pipeline, ax=None, path=None):
 
         fig = plt.figure(figsize=(7.5, 5.5), layout="constrained")
         ax = fig.add_subplot(projection="3d")
+    bounds = draw_track_3d(pipeline, ax)
+    if path is not None:
+        ax.plot(path[:, 0], path[:, 1], path[:, 2], color=style.color("path"), linewidth=1.2, label="vehicle")
+    fit_track_3d_box(ax, bounds, path)
+    return ax
+
+
+def draw_track_3d(pipeline, ax) -> np.ndarray:
+    """The static part of :func:`plot_track_3d`: the tube, the terrain strip, the pipe's top line, labels, title.
+
+    Parameters
+    ----------
+    pipeline : vs_lib.world.pipeline.Pipeline
+    ax : mpl_toolkits.mplot3d.axes3d.Axes3D
+
+    Returns
+    -------
+    ndarray (M, 3)
+        Points that bound what was drawn (the axis and the terrain strip), m in W, for
+        :func:`fit_track_3d_box`.
+    """
     R = 0.5 * pipeline.D
     step = min(TUBE_STEP, pipeline.length / 8)
     s = np.linspace(0.0, pipeline.length, max(9, int(np.ceil(pipeline.length / step)) + 1))
@@ -213,17 +250,30 @@ def plot_track_3d(pipeline, ax=None, path=None):
     strip = np.stack([g - w * n, g + w * n], axis=1)
     ax.plot_surface(strip[..., 0], strip[..., 1], strip[..., 2], color=style.color("ground"), alpha=0.5, linewidth=0)
     ax.plot(c[:, 0], c[:, 1], c[:, 2] + R, color=style.color("pipe_axis"), linewidth=0.8, label="pipe top line")
-    if path is not None:
-        ax.plot(path[:, 0], path[:, 1], path[:, 2], color=style.color("path"), linewidth=1.2, label="vehicle")
-    pts = [c, strip.reshape(-1, 3)] + ([path] if path is not None else [])
-    allp = np.vstack(pts)
+    ax.set_xlabel("x_W (m)", labelpad=AXIS_LABEL_PAD_3D)
+    ax.set_ylabel("y_W (m)", labelpad=AXIS_LABEL_PAD_3D)
+    ax.set_zlabel("z_W (m)", labelpad=Z_LABEL_PAD_3D)
+    ax.set_title(f"{pipeline.name or 'pipeline'}: 3D")
+    return np.vstack([c, strip.reshape(-1, 3)])
+
+
+def fit_track_3d_box(ax, bounds, path=None) -> None:
+    """The box aspect of a 3D track view: equal x-y scale, z stretched to at least a fifth of the horizontal span.
+
+    Parameters
+    ----------
+    ax : mpl_toolkits.mplot3d.axes3d.Axes3D
+    bounds : ndarray (M, 3)
+        What :func:`draw_track_3d` returned.
+    path : ndarray (K, 3), optional
+        The vehicle positions drawn over the track, m in W.
+    """
+    allp = bounds if path is None or len(path) == 0 else np.vstack([bounds, path])
     lo, hi = allp.min(axis=0), allp.max(axis=0)
     span = np.maximum(hi - lo, 1e-9)
-    # Equal x-y scale; z stretched to at least a fifth of the horizontal span.
     horiz = max(span[0], span[1])
-    ax.set_box_aspect((span[0], span[1], max(span[2], 0.2 * horiz)))
-    ax.set_xlabel("x_W (m)")
-    ax.set_ylabel("y_W (m)")
-    ax.set_zlabel("z_W (m)")
-    ax.set_title(f"{pipeline.name or 'pipeline'}: 3D")
-    return ax
+    height = max(span[2], MIN_Z_BOX * horiz)
+    ax.set_box_aspect((span[0], span[1], height))
+    # A short z axis gets few ticks, so that its labels do not run into each other.
+    ax.zaxis.set_major_locator(MaxNLocator(nbins=max(MIN_Z_BINS, round(Z_BINS_PER_SPAN * height / horiz)),
+                                           steps=Z_TICK_STEPS))

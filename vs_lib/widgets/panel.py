@@ -314,7 +314,10 @@ class Panel:
 
     A subclass passes its table and base configuration to ``__init__`` and
     implements :meth:`run` and :meth:`redraw`; it may adapt the hooks
-    :meth:`starting`, :meth:`finished` and :meth:`layout`.
+    :meth:`starting`, :meth:`finished` and :meth:`layout`. A :meth:`redraw`
+    that shows a figure can keep it in a :class:`vs_lib.widgets.base.LiveFigure`,
+    which builds the figure once and draws later results into its artists (as
+    the studio's panels do).
 
     Parameters
     ----------

@@ -21,6 +21,12 @@ rate, a negative weight, ``N = 0``) shows its message inside the panel.
 Output goes to ``widgets.Output`` objects by setting their ``outputs``
 (:mod:`vs_lib.widgets.base`), so the panels behave the same in JupyterLab and
 headless in tests; nothing is printed into the void.
+
+Both panels build their figure once (:class:`MissionFigure`, :class:`CompareFigure`)
+and keep it in a :class:`vs_lib.widgets.base.LiveFigure`: a new run is drawn into
+the same artists and the same figure is shown again; only a run that brings other
+panels (another controller's estimates, bounds or solve times) builds a new one.
+Moving the camera-time slider redraws just the camera picture and the time cursors.
 """
 
 from __future__ import annotations
@@ -39,21 +45,21 @@ from vs_lib.controllers.vmpc_problem import VMPCParams, input_bounds
 from vs_lib.estimation.eskf import ESKFParams
 from vs_lib.model.unified import GRAVITY
 from vs_lib.plots import style
-from vs_lib.plots.control import plot_path_over_pipe
-from vs_lib.plots.prediction import draw_midlines
-from vs_lib.plots.vmpc import plot_inputs, plot_solve_times_over_t
+from vs_lib.plots.control import PathOverPipe
+from vs_lib.plots.prediction import MidlineView
+from vs_lib.plots.vmpc import InputsPlot, SolveTimesPlot, has_solve_times
 from vs_lib.plots.world import plot_track_top
 from vs_lib.sensing.sensors import NOISE_PLACEMENTS
 from vs_lib.sim import scenarios
-from vs_lib.widgets.base import mission_rows, png_output, table_output
+from vs_lib.widgets.base import LiveFigure, mission_rows, table_output
 from vs_lib.widgets.panel import Control, Panel, get_path, replace_path
 from vs_lib.world.pipeline import Pipeline
 from vs_lib.world.wind import GaussianGust, NoWindParams
 
 # get_path and replace_path live in vs_lib.widgets.panel; they are named here too, where notebook 12 finds them.
-__all__ = ["COMPARE_KEYS", "CONTROLS", "METHODS", "T_VIEW", "ComparePanel", "MissionPanel", "StudioConfig",
-           "StudioFlight", "apply_control", "compare_figure", "compare_panel", "default_scenario", "get_path",
-           "mission_figure", "mission_panel", "replace_path"]
+__all__ = ["COMPARE_KEYS", "CONTROLS", "METHODS", "T_VIEW", "CompareFigure", "ComparePanel", "MissionFigure",
+           "MissionPanel", "StudioConfig", "StudioFlight", "apply_control", "compare_figure", "compare_panel",
+           "default_scenario", "get_path", "mission_figure", "mission_panel", "replace_path"]
 
 #: Methods the studio can fly (names of vs_lib.controllers).
 METHODS = ("eskf-pre-vmpc", "eskf-vmpc", "ibvs-mpc", "ibvs")
@@ -200,7 +206,7 @@ class StudioFlight(Panel):
 
 def mission_figure(config: StudioConfig, result, t_view: float | None = None) -> Figure:
     """The studio's figure of one run: 3D path, chi(t) with its reference, the camera at ``t_view``,
-    the commands and the solve times.
+    the commands and the solve times (a new :class:`MissionFigure`).
 
     Parameters
     ----------
@@ -209,48 +215,132 @@ def mission_figure(config: StudioConfig, result, t_view: float | None = None) ->
     t_view : float, optional
         Time of the camera picture, s (clipped to the run; default: its end).
     """
+    return MissionFigure(config, result, t_view).figure
 
-    sc, log, m = config.scenario, result.log, result.metrics
-    t_view = float(log.t[-1]) if t_view is None else min(max(float(t_view), 0.0), float(log.t[-1]))
-    k = int(np.argmin(np.abs(log.t - t_view)))
-    fig = Figure(figsize=(14.0, 9.0), layout="constrained")
-    gs = fig.add_gridspec(4, 3, width_ratios=(1.25, 1.0, 1.0))
-    a3d = fig.add_subplot(gs[0:2, 0], projection="3d")
-    a_cam = fig.add_subplot(gs[2:4, 0])
-    a_th = fig.add_subplot(gs[0, 1])
-    a_r = fig.add_subplot(gs[1, 1], sharex=a_th)
-    a_ms = fig.add_subplot(gs[2:4, 1], sharex=a_th)
-    a_w = fig.add_subplot(gs[0:2, 2], sharex=a_th)
-    a_c = fig.add_subplot(gs[2:4, 2], sharex=a_th)
-    plot_path_over_pipe(sc.pipeline, log, ax=a3d)
-    a3d.set_title("path over the pipe", fontsize=9)
-    for a, j, off, name in ((a_th, 0, math.pi / 2, "θ - π/2 (rad)"), (a_r, 1, 0.0, "r")):
-        a.plot(log.t, log.chi_true[:, j] - off, color=style.color("truth"), linewidth=1.2, label="true")
-        est = log.diagnostics.get("chi_hat_theta" if j == 0 else "chi_hat_r")
-        if est is not None:
-            a.plot(log.t, est - off, color=style.color("estimate"), linewidth=0.8, label="estimate")
+
+#: The two feature panels of the mission figure: (row of chi, offset of the reference, y label, estimate's key).
+FEATURE_PANELS = ((0, math.pi / 2, "θ - π/2 (rad)", "chi_hat_theta"), (1, 0.0, "r", "chi_hat_r"))
+
+
+def _input_bounds(config: StudioConfig):
+    """The VMPC's input bounds for the figure's command panels (None for the IBVS methods)."""
+    return input_bounds(config.vmpc, config.scenario) if config.method in VMPC_NAMES else None
+
+
+class MissionFigure:
+    """The figure of :func:`mission_figure`, built once and redrawn in place for later runs and camera times.
+
+    Used through a :class:`vs_lib.widgets.base.LiveFigure` by :class:`MissionPanel`: a run with
+    the same :meth:`structure` is drawn by :meth:`update` into the same artists (lines, markers,
+    texts, titles, legends and limits), and a new camera time by :meth:`show_time`, which changes
+    only :attr:`overlay`.
+
+    Parameters
+    ----------
+    config : StudioConfig
+    result : vs_lib.sim.log.Result
+    t_view : float, optional
+        Time of the camera picture, s (clipped to the run; default: its end).
+
+    Attributes
+    ----------
+    figure : matplotlib.figure.Figure
+    config : StudioConfig
+    result : vs_lib.sim.log.Result
+        What is drawn.
+    t_view : float
+        The time of the camera picture, s (clipped to the run).
+    """
+
+    def __init__(self, config: StudioConfig, result, t_view: float | None = None):
+        sc, log = config.scenario, result.log
+        fig = Figure(figsize=(14.0, 9.0), layout="constrained")
+        gs = fig.add_gridspec(4, 3, width_ratios=(1.25, 1.0, 1.0))
+        a3d = fig.add_subplot(gs[0:2, 0], projection="3d")
+        a_cam = fig.add_subplot(gs[2:4, 0])
+        a_th = fig.add_subplot(gs[0, 1])
+        a_r = fig.add_subplot(gs[1, 1], sharex=a_th)
+        a_ms = fig.add_subplot(gs[2:4, 1], sharex=a_th)
+        a_w = fig.add_subplot(gs[0:2, 2], sharex=a_th)
+        a_c = fig.add_subplot(gs[2:4, 2], sharex=a_th)
+        self.figure = fig
+        self.path = PathOverPipe(sc.pipeline, ax=a3d)
+        a3d.set_title("path over the pipe", fontsize=9)
+        self.feature_axes = (a_th, a_r)
+        self.features = []               # per panel: true, estimate (or None), detected, time cursor
+        for a, (_, _, name, est_key) in zip(self.feature_axes, FEATURE_PANELS):
+            (true,) = a.plot([], [], color=style.color("truth"), linewidth=1.2, label="true")
+            est = None
+            if est_key in log.diagnostics:
+                (est,) = a.plot([], [], color=style.color("estimate"), linewidth=0.8, label="estimate")
+            (detected,) = a.plot([], [], ".", color=style.color("detection"), markersize=2.5, label="detected")
+            a.axhline(0.0, color=style.color("reference"), linewidth=0.8, linestyle="--", label="reference")
+            cursor = a.axvline(0.0, color=style.color("neutral"), linewidth=0.8)
+            a.set_ylabel(name)
+            a.grid(True, linewidth=0.3)
+            self.features.append((true, est, detected, cursor))
+        self.feature_legend = a_th.legend(fontsize=7, ncol=4, loc="upper right")
+        a_th.set_title("line feature against its reference χ_d = (π/2, 0)", fontsize=9)
+        self.camera = MidlineView(sc.camera, sc.rows, ax=a_cam)
+        self.inputs = InputsPlot([a_w, a_c], bounds=config.method in VMPC_NAMES, hover_thrust=True, narrow=True)
+        self.solves = SolveTimesPlot(a_ms, solves=has_solve_times(log), budget=True, narrow=True)
+        for a in (a_th, a_r, a_w):
+            a.set_xlabel("")
+        self.suptitle = fig.suptitle("", fontsize=11)
+        self.update(config, result, t_view)
+
+    @staticmethod
+    def structure(config: StudioConfig, result, t_view: float | None = None) -> tuple:
+        """What the figure's artists depend on: the pipe, the camera and its rows, which estimates
+        the controller logs, whether it has input bounds and solve times."""
+        sc, log = config.scenario, result.log
+        return (sc.pipeline, sc.camera, sc.rows, *(key in log.diagnostics for *_, key in FEATURE_PANELS),
+                config.method in VMPC_NAMES, has_solve_times(log))
+
+    @property
+    def overlay(self) -> list:
+        """What :meth:`show_time` changes: the time cursors, the camera's midlines, text box and title;
+        and what is drawn over the cursors (the feature panels' spines and legend)."""
+        spines = [spine for a in self.feature_axes for spine in a.spines.values()]
+        return [*(cursor for *_, cursor in self.features), *spines, self.feature_legend, *self.camera.artists]
+
+    def update(self, config: StudioConfig, result, t_view: float | None = None) -> None:
+        """Draw another run (of the same :meth:`structure`) into the figure's artists."""
+        sc, log = config.scenario, result.log
+        self.config, self.result = config, result
+        self.path.update(log)
         arrived = log.img_arrived & np.isfinite(log.img_chi).all(axis=1)
-        a.plot(log.t[arrived], log.img_chi[arrived, j] - off, ".", color=style.color("detection"), markersize=2.5,
-               label="detected")
-        a.axhline(0.0, color=style.color("reference"), linewidth=0.8, linestyle="--", label="reference")
-        a.axvline(log.t[k], color=style.color("neutral"), linewidth=0.8)
-        a.set_ylabel(name)
-        a.grid(True, linewidth=0.3)
-    a_th.legend(fontsize=7, ncol=4, loc="upper right")
-    a_th.set_title("line feature against its reference χ_d = (π/2, 0)", fontsize=9)
-    chi_true = log.chi_true[k] if np.isfinite(log.chi_true[k]).all() else None
-    draw_midlines(sc.camera, sc.rows, chi_true, chi_detected=log.detected_chi_at(k), chi_predicted=log.estimated_chi_at(k),
-                  ax=a_cam, title=f"camera at t = {log.t[k]:.2f} s")
-    ctrl_bounds = None
-    if config.method in ("eskf-pre-vmpc", "eskf-vmpc"):
-        ctrl_bounds = input_bounds(config.vmpc, sc)
-    plot_inputs(log, ax=[a_w, a_c], bounds=ctrl_bounds, hover_thrust=sc.vehicle.mass * GRAVITY)
-    plot_solve_times_over_t(log, ax=a_ms, budget_ms=1e3 / sc.state_sensor.rate_hz)
-    for a in (a_th, a_r, a_w):
-        a.set_xlabel("")
-    end = mission_rows(m, sc.t_max)[0][1]
-    fig.suptitle(f"{result.controller} on {sc.name}, seed {result.seed}: {end}", fontsize=11)
-    return fig
+        for (true, est, detected, _), (j, off, _, est_key) in zip(self.features, FEATURE_PANELS):
+            true.set_data(log.t, log.chi_true[:, j] - off)
+            if est is not None:
+                est.set_data(log.t, log.diagnostics[est_key] - off)
+            detected.set_data(log.t[arrived], log.img_chi[arrived, j] - off)
+        self.inputs.update(log, _input_bounds(config), hover_thrust=sc.vehicle.mass * GRAVITY)
+        self.solves.update(log, budget_ms=1e3 / sc.state_sensor.rate_hz)
+        for a in self.feature_axes:      # last: the shared time axis sees every panel's new data
+            a.relim()
+            a.autoscale_view()
+        end = mission_rows(result.metrics, sc.t_max)[0][1]
+        self.suptitle.set_text(f"{result.controller} on {sc.name}, seed {result.seed}: {end}")
+        self.show_time(t_view)
+
+    def show_time(self, t_view: float | None = None) -> bool:
+        """Move the camera picture and the time cursors to ``t_view`` (s; clipped to the run; None: its end).
+
+        Returns
+        -------
+        bool
+            Whether more than :attr:`overlay` changed (the camera legend's entries).
+        """
+        log = self.result.log
+        t_end = float(log.t[-1])
+        self.t_view = t_end if t_view is None else min(max(float(t_view), 0.0), t_end)
+        k = int(np.argmin(np.abs(log.t - self.t_view)))
+        for *_, cursor in self.features:
+            cursor.set_xdata([log.t[k], log.t[k]])
+        chi_true = log.chi_true[k] if np.isfinite(log.chi_true[k]).all() else None
+        return self.camera.show(chi_true, chi_detected=log.detected_chi_at(k), chi_predicted=log.estimated_chi_at(k),
+                                title=f"camera at t = {log.t[k]:.2f} s")
 
 
 def _summary_rows(cfg: StudioConfig, res) -> list[tuple[str, str]]:
@@ -260,7 +350,7 @@ def _summary_rows(cfg: StudioConfig, res) -> list[tuple[str, str]]:
             ("camera", f"{sc.camera_sensor.rate_hz:g} Hz, dropout {sc.camera_sensor.p_dropout:g}"),
             ("added noise", sc.added_noise.describe()),
             ("wind", type(sc.wind).__name__.replace("Params", ""))]
-    if cfg.method in ("eskf-pre-vmpc", "eskf-vmpc"):
+    if cfg.method in VMPC_NAMES:
         rows.append(("VMPC", f"φ_θ = {cfg.vmpc.phi[0]:g}, φ_r = {cfg.vmpc.phi[1]:g}, N = {cfg.vmpc.ocp.N}, "
                              f"t_p = {cfg.vmpc.ocp.tp:g} s; ESKF R1(χ) = {cfg.eskf.R1[0]:g}"))
     rows += mission_rows(m, sc.t_max)
@@ -296,7 +386,10 @@ class MissionPanel(StudioFlight):
     n_runs : int
         Missions flown so far.
     n_draws : int
-        Figures drawn so far.
+        Redraws so far (each shows the figure anew).
+    live : vs_lib.widgets.base.LiveFigure
+        The figure (a :class:`MissionFigure`): built on the first draw and when a run brings other
+        panels (another controller's diagnostics), otherwise updated in place.
     widget : ipywidgets.VBox
     """
 
@@ -305,7 +398,13 @@ class MissionPanel(StudioFlight):
 
     def __init__(self, config: StudioConfig | None = None, run: bool = True):
         self.n_draws = 0
+        self.live = LiveFigure(MissionFigure)
         super().__init__(config or StudioConfig(), (*CONTROLS.values(), T_VIEW), run=run)
+
+    @property
+    def figure(self) -> Figure | None:
+        """The figure shown (the same object from draw to draw unless its structure changes)."""
+        return self.live.figure
 
     @property
     def t_view(self):
@@ -317,14 +416,23 @@ class MissionPanel(StudioFlight):
         return [self.controls_box(), self.progress, self.message, self.output]
 
     def redraw(self) -> None:
-        """Fit the camera-time slider to the run, draw the figure and the table, sum up in the status line."""
-        t_end = float(self.result.log.t[-1])
-        with self.quietly():
-            self.t_view.max = max(t_end, 0.1)
-            self.t_view.value = min(max(self.t_view.value, 0.0), t_end) if self.n_draws else t_end
-        fig = mission_figure(self.config, self.result, self.t_view.value)
+        """Fit the camera-time slider to the run, draw the figure and the table, sum up in the status line.
+
+        A new run is drawn into the figure's artists (:meth:`MissionFigure.update`); a move of the
+        camera-time slider redraws only the camera picture and the time cursors
+        (:meth:`MissionFigure.show_time`).
+        """
+        view = self.live.view
+        if view is not None and view.result is self.result and view.config is self.config:
+            self.live.move("show_time", self.t_view.value)
+        else:
+            t_end = float(self.result.log.t[-1])
+            with self.quietly():
+                self.t_view.max = max(t_end, 0.1)
+                self.t_view.value = min(max(self.t_view.value, 0.0), t_end) if self.n_draws else t_end
+            self.live.draw(self.config, self.result, self.t_view.value)
         self.n_draws += 1
-        self.output.outputs = (png_output(fig, f"{self.result.controller}: mission figure"),
+        self.output.outputs = (self.live.png_output(f"{self.result.controller}: mission figure"),
                                table_output(_summary_rows(self.config, self.result), key_width=24))
         m = self.result.metrics
         ended = mission_rows(m, self.config.scenario.t_max)[0][1]
@@ -334,31 +442,78 @@ class MissionPanel(StudioFlight):
 
 
 def compare_figure(config_a, result_a, config_b, result_b) -> Figure:
-    """A and B in one figure: theta(t) and r(t) overlaid, and both paths seen from above."""
+    """A and B in one figure: theta(t) and r(t) overlaid, and both paths seen from above (a new
+    :class:`CompareFigure`)."""
+    return CompareFigure(config_a, result_a, config_b, result_b).figure
 
-    fig = Figure(figsize=(13.0, 6.0), layout="constrained")
-    gs = fig.add_gridspec(2, 2)
-    a_th, a_r = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[1, 0])
-    a_top = fig.add_subplot(gs[:, 1])
-    plot_track_top(config_a.scenario.pipeline, ax=a_top)
-    for lab, cfg, res, col in (("A", config_a, result_a, style.fallback_color(0)), ("B", config_b, result_b, style.fallback_color(1))):
-        log = res.log
-        name = f"{lab}: {res.controller}"
-        a_th.plot(log.t, log.chi_true[:, 0] - math.pi / 2, color=col, linewidth=1.0, label=name)
-        a_r.plot(log.t, log.chi_true[:, 1], color=col, linewidth=1.0, label=name)
-        a_top.plot(log.p[:, 0], log.p[:, 1], color=col, linewidth=1.2, label=name)
-        if not res.metrics["success"]:
-            a_top.plot(log.p[-1, 0], log.p[-1, 1], "X", color=col, markersize=9, markeredgecolor="black")
-    for a, name in ((a_th, "θ - π/2 (rad)"), (a_r, "r")):
-        a.axhline(0.0, color=style.color("zero_line"), linewidth=0.6)
-        a.set_ylabel(name)
-        a.grid(True, linewidth=0.3)
-        a.legend(fontsize=8)
-    a_r.set_xlabel("t (s)")
-    a_top.legend(fontsize=8)
-    a_top.set_title("paths from above (X: failure)", fontsize=9)
-    a_th.set_title("true line feature of A and B", fontsize=9)
-    return fig
+
+#: The two sides of the comparison: their names and colours.
+COMPARE_SIDES = (("A", style.fallback_color(0)), ("B", style.fallback_color(1)))
+
+
+class CompareFigure:
+    """The figure of :func:`compare_figure`, built once and redrawn in place for later runs of A and B.
+
+    Used through a :class:`vs_lib.widgets.base.LiveFigure` by :class:`ComparePanel`.
+
+    Parameters
+    ----------
+    config_a, result_a, config_b, result_b
+        The two sides' configurations and runs.
+
+    Attributes
+    ----------
+    figure : matplotlib.figure.Figure
+    """
+
+    def __init__(self, config_a, result_a, config_b, result_b):
+        fig = Figure(figsize=(13.0, 6.0), layout="constrained")
+        gs = fig.add_gridspec(2, 2)
+        a_th, a_r = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[1, 0])
+        a_top = fig.add_subplot(gs[:, 1])
+        self.figure, self.axes = fig, (a_th, a_r, a_top)
+        plot_track_top(config_a.scenario.pipeline, ax=a_top)
+        self._top_lim = a_top.dataLim.frozen()       # the track's extent; each update widens it by the paths
+        self.sides = []                  # per side: theta, r, path from above, failure marker
+        for _, col in COMPARE_SIDES:
+            (th,) = a_th.plot([], [], color=col, linewidth=1.0)
+            (r,) = a_r.plot([], [], color=col, linewidth=1.0)
+            (top,) = a_top.plot([], [], color=col, linewidth=1.2)
+            (failed,) = a_top.plot([], [], "X", color=col, markersize=9, markeredgecolor="black")
+            self.sides.append((th, r, top, failed))
+        for a, name in ((a_th, "θ - π/2 (rad)"), (a_r, "r")):
+            a.axhline(0.0, color=style.color("zero_line"), linewidth=0.6)
+            a.set_ylabel(name)
+            a.grid(True, linewidth=0.3)
+        a_r.set_xlabel("t (s)")
+        a_top.set_title("paths from above (X: failure)", fontsize=9)
+        a_th.set_title("true line feature of A and B", fontsize=9)
+        self.update(config_a, result_a, config_b, result_b)
+
+    @staticmethod
+    def structure(config_a, result_a, config_b, result_b) -> tuple:
+        """What the figure's artists depend on: the pipe drawn from above (A's)."""
+        return (config_a.scenario.pipeline,)
+
+    def update(self, config_a, result_a, config_b, result_b) -> None:
+        """Draw other runs of A and B (over the same pipe) into the figure's artists."""
+        a_th, a_r, a_top = self.axes
+        a_top.dataLim.set(self._top_lim)
+        for (lab, _), res, (th, r, top, failed) in zip(COMPARE_SIDES, (result_a, result_b), self.sides):
+            log, name = res.log, f"{lab}: {res.controller}"
+            th.set_data(log.t, log.chi_true[:, 0] - math.pi / 2)
+            r.set_data(log.t, log.chi_true[:, 1])
+            top.set_data(log.p[:, 0], log.p[:, 1])
+            for line in (th, r, top):
+                line.set_label(name)
+            failed.set_data(log.p[-1:, 0], log.p[-1:, 1])
+            failed.set_visible(not res.metrics["success"])      # at the path's end: inside its limits
+            a_top.update_datalim(log.p[:, :2])
+        for a in (a_th, a_r):
+            a.relim()
+        for a in self.axes:
+            a.autoscale_view()
+            a.legend(fontsize=8)
 
 
 class _CompareSide(StudioFlight):
@@ -397,11 +552,14 @@ class ComparePanel(Panel):
     output : ipywidgets.Output
         The comparison figure and table, or the error of the side that cannot run.
     message : ipywidgets.HTML
+    live : vs_lib.widgets.base.LiveFigure
+        The comparison figure (a :class:`CompareFigure`), built once and updated in place.
     widget : ipywidgets.VBox
     """
 
     def __init__(self, config_a: StudioConfig | None = None, config_b: StudioConfig | None = None,
                  run: bool = True):
+        self.live = LiveFigure(CompareFigure)
         self.output = ipw.Output()
         self.message = ipw.HTML(value="")
         self.a = _CompareSide(self, "A", config_a or StudioConfig())
@@ -444,8 +602,8 @@ class ComparePanel(Panel):
                 return
             if side.result is None:
                 return
-        fig = compare_figure(self.a.config, self.a.result, self.b.config, self.b.result)
-        self.output.outputs = (png_output(fig, "A/B comparison"), table_output(self.rows(), key_width=24))
+        self.live.draw(self.a.config, self.a.result, self.b.config, self.b.result)
+        self.output.outputs = (self.live.png_output("A/B comparison"), table_output(self.rows(), key_width=24))
         ma, mb = self.a.result.metrics, self.b.result.metrics
         self.message.value = (f"A: RMSE r {ma['rmse_r']:.4f}, {'ok' if ma['success'] else 'failed'} | "
                               f"B: RMSE r {mb['rmse_r']:.4f}, {'ok' if mb['success'] else 'failed'}")
