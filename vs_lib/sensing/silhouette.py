@@ -13,6 +13,10 @@ reads the two edges, takes their mean as the midline point, their distance
 as the apparent width, the depth from the width (Eq. 6) and the line feature
 ``chi = (theta, r)`` (Eq. 5) of the midline.
 
+Pipes made of straight pieces (curves, slopes) are read the same way by
+:func:`observe_pipeline`; :mod:`vs_lib.sensing.silhouette_batch` does it for
+many poses at once (vectorised with NumPy; the simulator's per-tick ground truth).
+
 Conventions: world frame W with z up; ``R_WB = Rz(alpha) Ry(beta) Rx(phi)``;
 camera frame C with OpenCV axes (x right, y down, z along the optical axis);
 normalized image coordinates ``(x, y) = (X/Z, Y/Z)`` and pixels
@@ -413,6 +417,12 @@ def observe_pipeline(camera: Camera, p_WB, R_WB, a, b, D: float, rows: FeatureRo
     Returns
     -------
     PipelineView
+
+    See Also
+    --------
+    vs_lib.sensing.silhouette_batch.observe_pipeline_batch : the same views for many poses at once
+        (vectorised; the two are kept step for step alike, and ``tests/test_sim_ground_truth.py``
+        holds them equal).
     """
     if not (math.isfinite(D) and D > 0):
         raise ValueError(f"D (pipe diameter) must be a finite number > 0 m, got {D!r}")

@@ -19,6 +19,15 @@ Schedule (all rates from the scenario):
   "tick"). The controller gets the newest frame that has arrived since the
   previous tick, or ``None``; its command is held over the physics steps of
   the tick;
+* the ground truth of the log (``chi_true``, ``rho_true``, ``rho_f_true``,
+  ``view_status``: the exact silhouette at every tick) is computed after the
+  flight, for all ticks at once (:func:`vs_lib.sensing.silhouette_batch.observe_pipeline_batch`),
+  from the logged positions, the attitudes and the arc lengths. During the
+  flight the exact view is computed only at the camera's captures, and the
+  "pipe lost" clock (``scenario.lost_timeout_s``) runs on the status of
+  those captures: it starts at the first capture without a full view and
+  stops at the next one with a full view, so a lost pipe is noticed up to
+  one frame period (plus one physics step) later than a per-tick check would;
 * a velocity command goes through the PX4-like velocity autopilot on the
   physics grid at about ``autopilot.rate_hz``, on the true state (it stands
   for PX4's loop on its own onboard estimate).
@@ -42,6 +51,7 @@ from vs_lib.controllers.protocol import check_controller
 from vs_lib.controllers.registry import ControllerSpec, make_controller
 from vs_lib.sensing.sensors import CameraSensor, StateSensor
 from vs_lib.sensing.silhouette import FULL, observe_pipeline
+from vs_lib.sensing.silhouette_batch import observe_pipeline_batch
 from vs_lib.sim.completion import OFF_PIPE, OffPipeClock
 from vs_lib.sim.log import (
     _STATUS_CODE,
@@ -89,8 +99,92 @@ def _controller_error(exc: Exception) -> str:
     return f"{CONTROLLER_ERROR}: {type(exc).__name__}: {exc}"
 
 
+def _all_finite(*arrays: np.ndarray) -> bool:
+    """True when every entry of the arrays is finite.
+
+    ``math.isfinite`` on the arrays' floats: the same answer as ``np.isfinite(a).all()`` for each,
+    about a fifth of the cost for the few small arrays of one tick (a 3-vector or a 3x3 matrix).
+    """
+    return all(math.isfinite(x) for arr in arrays for x in np.asarray(arr, dtype=float).ravel().tolist())
+
+
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def view_half_width(scenario) -> float:
+    """Half-length (m) of the stretch of pipe, either way along it, whose pieces can be in view.
+
+    The footprint of an 86 deg camera at the flying height ``h`` reaches about
+    ``1.2 h`` along the pipe; ``1.5 h + 1`` m either way leaves a margin for tilt.
+    """
+    return 1.0 + 1.5 * scenario.start_height
+
+
+def piece_starts(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Arc length (m) at the start of each axis piece ``a[i] -> b[i]`` (P,), from 0 (the chord lengths' sums)."""
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(b - a, axis=1))])[:-1]
+
+
+def pieces_in_view(s_pieces: np.ndarray, s, half_width: float):
+    """Index range ``[lo, hi)`` of the axis pieces that can be in view from arc length ``s``.
+
+    Parameters
+    ----------
+    s_pieces : ndarray (P,)
+        Arc length at the start of each piece, m (:func:`piece_starts`).
+    s : float or ndarray (n,)
+        Arc length(s) of the vehicle's nearest axis point, m.
+    half_width : float
+        How far along the pipe either way the pieces can be seen, m (:func:`view_half_width`).
+
+    Returns
+    -------
+    lo, hi : int or ndarray (n,) of int
+        The pieces ``lo <= i < hi``: those starting within ``half_width`` of ``s``
+        and the one before; at least one piece, ``0 <= lo < hi <= P``.
+    """
+    lo = np.searchsorted(s_pieces, s - half_width)
+    hi = np.searchsorted(s_pieces, s + half_width)
+    return np.maximum(0, lo - 1), np.minimum(np.maximum(hi, lo + 1), s_pieces.shape[0])
+
+
+def _fill_ground_truth(log: Log, R_ticks: np.ndarray, n_viewed: int, scenario, a_all: np.ndarray,
+                       b_all: np.ndarray) -> None:
+    """Write ``chi_true``, ``rho_true``, ``rho_f_true`` and ``view_status`` of ticks ``0 .. n_viewed - 1``.
+
+    One vectorised pass of :func:`~vs_lib.sensing.silhouette_batch.observe_pipeline_batch` over the
+    logged poses, each tick with the pieces that were in view from its arc length ``log.s``:
+    the values that calling :func:`~vs_lib.sensing.silhouette.observe_pipeline` at every tick
+    gives (status codes exactly, floats to rounding). Ticks from ``n_viewed`` on (a run that
+    stopped on a non-finite state or a controller that failed in ``reset``) keep the
+    allocated "none" status and NaN.
+
+    Parameters
+    ----------
+    log : Log
+        The mission's log, truncated to its ticks; filled in place.
+    R_ticks : ndarray (K_alloc, 3, 3)
+        Body attitude ``R_WB`` at each tick (at least ``n_viewed`` rows).
+    n_viewed : int
+        Number of leading ticks with a finite state and an arc length ``log.s``.
+    scenario : Scenario
+    a_all, b_all : ndarray (P, 3)
+        All the pipe's axis pieces (``scenario.pipeline.pieces()``), m.
+    """
+    if n_viewed == 0:
+        return
+    ticks = slice(0, n_viewed)
+    lo, hi = pieces_in_view(piece_starts(a_all, b_all), log.s[ticks], view_half_width(scenario))
+    truth = observe_pipeline_batch(scenario.camera, log.p[ticks], R_ticks[ticks], a_all, b_all,
+                                   scenario.pipeline.D, scenario.rows, piece_lo=lo, piece_hi=hi)
+    status_code = np.empty(n_viewed, dtype=log.view_status.dtype)
+    for name, code in _STATUS_CODE.items():
+        status_code[truth.status == name] = code
+    log.view_status[ticks] = status_code
+    log.chi_true[ticks] = truth.chi               # NaN unless the view is full, as the per-tick views
+    log.rho_true[ticks] = truth.rho
+    log.rho_f_true[ticks] = truth.rho_f
 
 
 def initial_pose(scenario):
@@ -163,15 +257,11 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
         setup_failure = _controller_error(exc)
 
     a_all, b_all = pipe.pieces()
-    s_pieces = np.concatenate([[0.0], np.cumsum(np.linalg.norm(b_all - a_all, axis=1))])[:-1]
-    # Pieces that can be in view: the footprint of an 86 deg camera at the flying height
-    # reaches about 1.2 h along the pipe; 1.5 h + 1 m either way leaves a margin for tilt.
-    window_back = window_ahead = 1.0 + 1.5 * sc.start_height
+    s_pieces = piece_starts(a_all, b_all)
+    half_width = view_half_width(sc)
 
     def view_at(p, R, s):
-        lo = np.searchsorted(s_pieces, s - window_back)
-        hi = np.searchsorted(s_pieces, s + window_ahead)
-        lo, hi = max(0, lo - 1), max(hi, lo + 1)
+        lo, hi = pieces_in_view(s_pieces, s, half_width)
         return observe_pipeline(sc.camera, p, R, a_all[lo:hi], b_all[lo:hi], pipe.D, sc.rows)
 
     if sc.vision_mode == "image":
@@ -183,12 +273,35 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
         render_params = sc.render if sc.render is not None else RenderParams.clean()
         detector_params = sc.detector if sc.detector is not None else DetectorParams()
 
-    def camera_view(t_cap, p, R, s, exact=None):
-        """What the camera's detection sees: the exact silhouette, or the detector on a rendered image."""
+    def camera_view(t_cap, p, R, s, exact):
+        """What the camera's detection sees: the exact silhouette ``exact``, or the detector on a rendered image."""
         if sc.vision_mode != "image":
-            return exact if exact is not None else view_at(p, R, s)
+            return exact
         img = render(sc.camera, p, R, pipe, min(max(s, 0.0), pipe.length), render_params, rng_render, t_cap)
         return detect(img, sc.camera, sc.rows, pipe.D, detector_params, rng_detect).view
+
+    frames_t, frames_ev = [], []
+    # The "pipe lost" clock runs on the camera's captures, not on every tick: ``lost_since`` is the
+    # time (s) of the first capture without a full exact view since the last full one (None while
+    # the latest capture is full), and the ticks fail the mission once it is older than
+    # ``lost_timeout_s``. So a lost pipe is noticed up to one frame period (+ one physics step)
+    # later than a per-tick check would; the per-tick truth is computed after the flight.
+    lost_since = None
+
+    def capture(t_cap, p, R, s) -> None:
+        """Capture one frame at ``t_cap`` (s) from the pose ``p``, ``R`` and move the "pipe lost" clock.
+
+        The exact view is computed here in both vision modes: the silhouette mode's frame is
+        that view, and its status drives the clock.
+        """
+        nonlocal lost_since
+        exact = view_at(p, R, s)
+        frames_t.append(t_cap)
+        frames_ev.append(cam_sensor.capture(t_cap, camera_view(t_cap, p, R, s, exact)))
+        if exact.status == FULL:
+            lost_since = None
+        elif lost_since is None:
+            lost_since = t_cap
 
     dt_tick = 1.0 / sc.state_sensor.rate_hz
     n_sub = int(round(sc.physics_hz * dt_tick))
@@ -198,12 +311,12 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
     n_ap = max(1, int(round(sc.physics_hz / sc.autopilot.rate_hz)))
     n_ticks = int(math.ceil(sc.t_max / dt_tick)) + 1
     log = Log.allocate(n_ticks)
-    frames_t, frames_ev = [], []
+    R_ticks = np.full((n_ticks, 3, 3), np.nan)    # R_WB at each tick, for the ground truth after the flight
+    n_viewed = 0                                  # ticks 0 .. n_viewed - 1 get the ground truth
     cam_period = 1.0 / sc.camera_sensor.rate_hz
     next_capture = 0.0
     s_hint = sc.start_s
     s_goal = pipe.length - sc.end_margin
-    lost_since = None
     off_pipe = OffPipeClock(0.5 * pipe.D, sc.max_off_pipe_s, dt_tick)
     failure = None
     success = False
@@ -225,38 +338,31 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
         if setup_failure is not None:
             failure = setup_failure
             break
-        if not (np.isfinite(p).all() and np.isfinite(v).all() and np.isfinite(omega).all()
-                and np.isfinite(R).all()):
+        if not _all_finite(p, v, omega, R):
             failure = NON_FINITE_STATE
             break
         s, q_axis, tangent, _dist = pipe.nearest(p, s_hint)
         s_hint = s
-        view = view_at(p, R, s)
-        log.view_status[k] = _STATUS_CODE[view.status]
-        if view.status == FULL:
-            log.chi_true[k] = view.chi
-            log.rho_true[k], log.rho_f_true[k] = view.rho, view.rho_f
+        R_ticks[k] = R
+        n_viewed = k + 1
         log.s[k] = s
-        rel = p - q_axis
+        rel_x, rel_y, rel_z = (p - q_axis).tolist()
         th = math.atan2(tangent[1], tangent[0])
-        log.lateral[k] = -math.sin(th) * rel[0] + math.cos(th) * rel[1]
-        log.height[k] = rel[2]
+        lateral = -math.sin(th) * rel_x + math.cos(th) * rel_y
+        log.lateral[k] = lateral
+        log.height[k] = rel_z
         # ---- end of mission?
         reason = pipe.collision(p)
         if reason is not None:
             failure = f"{CRASH} ({reason})"
             break
-        if abs(log.lateral[k]) > sc.max_lateral_m:
+        if abs(lateral) > sc.max_lateral_m:
             failure = LEFT_PIPE
             break
-        if off_pipe.tick(log.lateral[k]):
+        if off_pipe.tick(lateral):
             failure = OFF_PIPE
             break
-        if view.status == FULL:
-            lost_since = None
-        elif lost_since is None:
-            lost_since = t
-        elif t - lost_since > sc.lost_timeout_s:
+        if lost_since is not None and t - lost_since > sc.lost_timeout_s:
             failure = LOST
             break
         if s >= s_goal:
@@ -268,8 +374,7 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
         # ---- sensing and control
         meas = state_sensor.measure(t, p, v, psi, omega)
         if t >= next_capture - 1e-9:       # a frame captured on the tick itself can arrive at once
-            frames_t.append(t)
-            frames_ev.append(cam_sensor.capture(t, camera_view(t, p, R, s, view)))
+            capture(t, p, R, s)
             next_capture += cam_period
         img = cam_sensor.deliver(t)
         if img is not None:
@@ -307,6 +412,7 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
                 log.diagnostics[key][k] = dg.get(key, np.nan)
         # ---- physics until the next tick
         vel_cmd = cmd if isinstance(cmd, VelocityCommand) else None
+        w = None                         # the wind of the tick's latest physics step (logged once per tick)
         try:
             for i_sub in range(n_sub):
                 tp = phys_step * dt_phys
@@ -315,24 +421,24 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
                     c_cmd, w_cmd = autopilot.command(vel_cmd.v, vel_cmd.yaw_rate, p=qp, v=qv, R=np.array(qR),
                                                      omega=qw, dt=n_ap * dt_phys)
                 if i_sub > 0 and tp >= next_capture - 1e-9:
-                    pp, RR = quad.p, quad.R
-                    ev = cam_sensor.capture(tp, camera_view(tp, pp, RR, s))
-                    frames_t.append(tp)
-                    frames_ev.append(ev)
+                    capture(tp, quad.p, quad.R, s)
                     next_capture += cam_period
                 w = wind.velocity(tp, quad.p)
-                log.wind[k] = w
                 quad.step(c_cmd, w_cmd, w)
                 phys_step += 1
         except ArithmeticError as exc:   # an overflow in the plant, the wind or the autopilot
             failure = f"{NON_FINITE_STATE} ({type(exc).__name__}: {exc})"
+            if w is not None:
+                log.wind[k] = w
             break
+        log.wind[k] = w
         log.cmd_c[k], log.cmd_omega[k] = c_cmd, w_cmd
+    n = k + 1
+    log = log.truncate(n)
+    _fill_ground_truth(log, R_ticks, n_viewed, sc, a_all, b_all)
     wall = time.perf_counter() - wall0
     if progress is not None:
         progress(sc.t_max, sc.t_max)
-    n = k + 1
-    log = log.truncate(n)
     log.frames_t = np.array(frames_t)
     log.frames_event = np.array(frames_ev, dtype=np.int8)
     failsafe = getattr(ctrl, "failsafe", None)
