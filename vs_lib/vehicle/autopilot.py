@@ -12,6 +12,18 @@ from vs_lib.model.unified import GRAVITY
 from vs_lib.vehicle.params import QuadrotorParams, _floats3
 from vs_lib.vehicle.plant import _wrap_pi
 
+#: Smallest vertical acceleration the thrust vector keeps (gravity included), m/s^2: 0.1 g.
+_MIN_LIFT = 0.1 * GRAVITY
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    """``min(max(x, lo), hi)`` for floats, with the same result in every case (ties, NaN) and less cost."""
+    if lo > x:
+        x = lo
+    if hi < x:
+        x = hi
+    return x
+
 
 # --------------------------------------------------------------------------- velocity autopilot
 @dataclasses.dataclass(frozen=True)
@@ -156,6 +168,12 @@ class VelocityAutopilot:
         self.quad_params = quad_params
         self.params = ap_params
         self.dt = 1.0 / ap_params.rate_hz
+        P = ap_params
+        # constants of the hot path, unpacked once into a flat tuple (command runs at 250 Hz)
+        self._constants = (quad_params.mass, P.vel_kp_xy, P.vel_ki_xy, P.vel_kp_z, P.vel_ki_z,
+                           P.vel_integral_limit_xy, P.vel_integral_limit_z, P.max_acc_xy, P.max_acc_up,
+                           P.max_acc_down, math.tan(P.max_tilt), 4.0 * quad_params.rotor_thrust_max,
+                           P.att_kp_rp, P.att_kp_yaw, P.yaw_mode == "integrate", *P.max_rate)
         self.reset()
 
     def reset(self) -> None:
@@ -197,10 +215,10 @@ class VelocityAutopilot:
         omega_cmd : ndarray (3,)
             Body-rate command, rad/s.
         """
-        P = self.params
+        (m, kp_xy, ki_xy, kp_z, ki_z, ilim_xy, ilim_z, acc_xy, acc_up, acc_down, tan_tilt, c_max,
+         kp_rp, kp_yaw, integrate_yaw, max_rx, max_ry, max_rz) = self._constants
         if dt is None:
             dt = self.dt
-        m = self.quad_params.mass
         vcx, vcy, vcz = _floats3(v_cmd_W)
         vx, vy, vz = _floats3(v)
         if type(R) is np.ndarray:
@@ -209,38 +227,38 @@ class VelocityAutopilot:
 
         # 1. velocity PI -> acceleration demand
         ex, ey, ez = vcx - vx, vcy - vy, vcz - vz
-        ix = self._ix + P.vel_ki_xy * ex * dt
-        iy = self._iy + P.vel_ki_xy * ey * dt
+        ix = self._ix + ki_xy * ex * dt
+        iy = self._iy + ki_xy * ey * dt
         nrm = math.hypot(ix, iy)
-        if nrm > P.vel_integral_limit_xy:
-            ix *= P.vel_integral_limit_xy / nrm
-            iy *= P.vel_integral_limit_xy / nrm
-        iz = min(max(self._iz + P.vel_ki_z * ez * dt, -P.vel_integral_limit_z), P.vel_integral_limit_z)
+        if nrm > ilim_xy:
+            ix *= ilim_xy / nrm
+            iy *= ilim_xy / nrm
+        iz = _clip(self._iz + ki_z * ez * dt, -ilim_z, ilim_z)
         self._ix, self._iy, self._iz = ix, iy, iz
         # The bounds apply to the proportional demand; the integrators (the wind's and the thrust
         # map's steady share, PX4's hover-thrust estimate) add on top, bounded by their own limits,
         # so that a velocity hold can carry a steady 8 m/s wind or a thrust map of 0.7.
-        ax = P.vel_kp_xy * ex
-        ay = P.vel_kp_xy * ey
+        ax = kp_xy * ex
+        ay = kp_xy * ey
         nrm = math.hypot(ax, ay)
-        if nrm > P.max_acc_xy:
-            ax *= P.max_acc_xy / nrm
-            ay *= P.max_acc_xy / nrm
+        if nrm > acc_xy:
+            ax *= acc_xy / nrm
+            ay *= acc_xy / nrm
         ax += ix
         ay += iy
-        az = min(max(P.vel_kp_z * ez, -P.max_acc_down), P.max_acc_up) + iz
+        az = _clip(kp_z * ez, -acc_down, acc_up) + iz
 
         # 2. thrust vector, tilt limited with vertical priority
-        fx, fy, fz = m * ax, m * ay, m * max(az + GRAVITY, 0.1 * GRAVITY)
+        lift = az + GRAVITY
+        fx, fy, fz = m * ax, m * ay, m * (_MIN_LIFT if _MIN_LIFT > lift else lift)   # max(lift, 0.1 g)
         fxy = math.hypot(fx, fy)
-        fxy_max = fz * math.tan(P.max_tilt)
+        fxy_max = fz * tan_tilt
         if fxy > fxy_max:
             fx *= fxy_max / fxy
             fy *= fxy_max / fxy
 
         # 3. collective = projection on the current body z
-        c = fx * R02 + fy * R12 + fz * R22
-        c = min(max(c, 0.0), 4.0 * self.quad_params.rotor_thrust_max)
+        c = _clip(fx * R02 + fy * R12 + fz * R22, 0.0, c_max)
 
         # 4. reduced attitude: rotate body z onto f / |f|
         fn = math.sqrt(fx * fx + fy * fy + fz * fz)
@@ -250,25 +268,22 @@ class VelocityAutopilot:
         sin_t = math.hypot(bx, by)                       # |e_z x b|
         if sin_t > 1e-12:
             k = math.atan2(sin_t, bz) / sin_t
-            wx_c = P.att_kp_rp * (-by) * k
-            wy_c = P.att_kp_rp * bx * k
+            wx_c = kp_rp * (-by) * k
+            wy_c = kp_rp * bx * k
         else:
             wx_c = wy_c = 0.0
 
         # 5. yaw
         yaw_rate_cmd = float(yaw_rate_cmd)
-        if P.yaw_mode == "integrate":
+        if integrate_yaw:
             yaw = math.atan2(R10, R00)
             if self.yaw_sp is None:
                 self.yaw_sp = yaw
             self.yaw_sp = _wrap_pi(self.yaw_sp + yaw_rate_cmd * dt)
-            wz_c = P.att_kp_yaw * _wrap_pi(self.yaw_sp - yaw) + yaw_rate_cmd
+            wz_c = kp_yaw * _wrap_pi(self.yaw_sp - yaw) + yaw_rate_cmd
         else:
             wz_c = yaw_rate_cmd
 
         # 6. clip
-        mx, my, mz = P.max_rate
-        wx_c = min(max(wx_c, -mx), mx)
-        wy_c = min(max(wy_c, -my), my)
-        wz_c = min(max(wz_c, -mz), mz)
-        return c, np.array((wx_c, wy_c, wz_c))
+        return c, np.array((_clip(wx_c, -max_rx, max_rx), _clip(wy_c, -max_ry, max_ry),
+                            _clip(wz_c, -max_rz, max_rz)))

@@ -20,7 +20,10 @@ def _mix(f, rx, ry, yz, tmin, tmax, half_range):
     """
     s12 = rx + ry                              # rotor 1: -s12, rotor 2: +s12
     s34 = rx - ry                              # rotor 3: +s34, rotor 4: -s34
-    s = max(abs(s12), abs(s34))                # roll/pitch half-span per rotor
+    # roll/pitch half-span per rotor; max and min written out below (same ties and NaNs), as
+    # this runs every physics step
+    a12, a34 = abs(s12), abs(s34)
+    s = a34 if a34 > a12 else a12              # max(|s12|, |s34|)
     if s > half_range:                         # more than the thrust range: scale, keep direction
         k = half_range / s
         s12 *= k
@@ -37,8 +40,10 @@ def _mix(f, rx, ry, yz, tmin, tmax, half_range):
             s12 *= k
             s34 *= k
     a12, a34 = abs(s12), abs(s34)
-    y_hi = min(tmax - f - a34, f - a12 - tmin)  # yaw gets what is left
-    y_lo = -min(tmax - f - a12, f - a34 - tmin)
+    room_up, room_down = tmax - f - a34, f - a12 - tmin
+    y_hi = room_down if room_down < room_up else room_up    # yaw gets what is left: min of the two
+    room_up, room_down = tmax - f - a12, f - a34 - tmin
+    y_lo = -(room_down if room_down < room_up else room_up)
     if yz > y_hi:
         yz = y_hi
     elif yz < y_lo:

@@ -7,7 +7,6 @@ import math
 import numpy as np
 
 from vs_lib import validation as check
-from vs_lib.model.geometry import euler_from_rotation
 from vs_lib.model.unified import GRAVITY
 from vs_lib.vehicle.mixer import _mix
 from vs_lib.vehicle.params import QuadrotorParams
@@ -95,14 +94,16 @@ class Quadrotor:
        the ~1 cm that remain there come from RotorPy lagging the rotor
        speed rather than the thrust.
 
-    ``step`` does not validate its inputs (speed); non-finite commands
-    propagate as NaN into the state.
+    ``step`` does not validate its inputs (speed; the simulator checks the
+    commands and the state): a NaN command or wind, or an infinite wind,
+    propagates as NaN into the state; an infinite collective or rate command
+    saturates (rotor thrust range, ``max_body_rate``) like any large one.
     """
 
     __slots__ = ("params", "physics_hz", "dt", "n_steps",
                  "_px", "_py", "_pz", "_vx", "_vy", "_vz", "_qw", "_qx", "_qy", "_qz",
                  "_wx", "_wy", "_wz", "_T1", "_T2", "_T3", "_T4", "_ix", "_iy", "_iz",
-                 "_wpx", "_wpy", "_wpz", "_k")
+                 "_wpx", "_wpy", "_wpz", "_constants")
 
     def __init__(self, params: QuadrotorParams, physics_hz: float = 500.0):
         if not isinstance(params, QuadrotorParams):
@@ -124,13 +125,15 @@ class Quadrotor:
             decay = mean = 0.0
         a = P.arm_length / math.sqrt(2.0)
         Jx, Jy, Jz = P.inertia
-        # constants of the hot path, unpacked once into a flat tuple
-        self._k = (dt, 1.0 / dt, P.thrust_map_gain, P.rotor_thrust_min, P.rotor_thrust_max,
-                   0.5 * (P.rotor_thrust_max - P.rotor_thrust_min),
-                   decay, mean, a, P.yaw_moment_coeff, 0.25 / a, 0.25 / P.yaw_moment_coeff,
-                   Jx, Jy, Jz, 1.0 / Jx, 1.0 / Jy, 1.0 / Jz, 1.0 / P.mass, GRAVITY,
-                   *P.rate_kp, *P.rate_ki, *P.rate_kd, P.rate_integral_limit, *P.max_body_rate,
-                   *P.drag_coeff, any(k > 0.0 for k in P.drag_coeff))
+        # Constants of the hot path, unpacked once per step from one flat tuple. Products that the
+        # step's expressions form first (left to right) are formed here instead, so the floats are
+        # the same: 0.25 * gain (of 0.25 * gain * c), dt / J (of dt * (1 / J) * (...)), -k_drag.
+        self._constants = (dt, 1.0 / dt, 0.25 * P.thrust_map_gain, P.rotor_thrust_min, P.rotor_thrust_max,
+                           0.5 * (P.rotor_thrust_max - P.rotor_thrust_min),
+                           decay, mean, a, P.yaw_moment_coeff, 0.25 / a, 0.25 / P.yaw_moment_coeff,
+                           Jx, Jy, Jz, dt * (1.0 / Jx), dt * (1.0 / Jy), dt * (1.0 / Jz), 1.0 / P.mass, GRAVITY,
+                           *P.rate_kp, *P.rate_ki, *P.rate_kd, P.rate_integral_limit, *P.max_body_rate,
+                           *(-k for k in P.drag_coeff), any(k > 0.0 for k in P.drag_coeff))
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -185,13 +188,26 @@ class Quadrotor:
 
     @property
     def R(self) -> np.ndarray:
-        """``R_WB`` (3, 3), body to world."""
-        return np.array(_rot_from_quat(self._qw, self._qx, self._qy, self._qz))
+        """``R_WB`` (3, 3), body to world (the entries of :func:`_rot_from_quat`)."""
+        r0, r1, r2 = _rot_from_quat(self._qw, self._qx, self._qy, self._qz)
+        return np.array(r0 + r1 + r2).reshape(3, 3)     # from one flat tuple: cheaper than a nested one
 
     @property
     def psi(self) -> np.ndarray:
-        """Attitude ``(phi, beta, alpha)`` (3,), rad, via :func:`vs_lib.model.geometry.euler_from_rotation`."""
-        return euler_from_rotation(self.R)
+        """Attitude ``(phi, beta, alpha)`` (3,), rad: :func:`vs_lib.model.geometry.euler_from_rotation` of :attr:`R`.
+
+        The same formulas on the five entries of ``R`` it reads, taken from the
+        quaternion as :attr:`R` does (so the same floats, without building the
+        matrix).
+        """
+        qw, qx, qy, qz = self._qw, self._qx, self._qy, self._qz
+        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+        r10 = 2.0 * (qx * qy + qw * qz)
+        r20 = 2.0 * (qx * qz - qw * qy)
+        r21 = 2.0 * (qy * qz + qw * qx)
+        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+        beta = -math.asin(max(-1.0, min(1.0, r20)))
+        return np.array((math.atan2(r21, r22), beta, math.atan2(r10, r00)))
 
     @property
     def omega(self) -> np.ndarray:
@@ -231,10 +247,10 @@ class Quadrotor:
         wind_W : array_like (3,)
             Wind velocity in W, m/s, held over the step.
         """
-        (dt, inv_dt, gain, tmin, tmax, half_range, decay, mean, a, kappa, inv4a, inv4k,
-         Jx, Jy, Jz, iJx, iJy, iJz, inv_m, g,
+        (dt, inv_dt, quarter_gain, tmin, tmax, half_range, decay, mean, a, kappa, inv4a, inv4k,
+         Jx, Jy, Jz, dt_iJx, dt_iJy, dt_iJz, inv_m, g,
          kpx, kpy, kpz, kix, kiy, kiz, kdx, kdy, kdz, ilim, mrx, mry, mrz,
-         kdragx, kdragy, kdragz, has_drag) = self._k
+         neg_kdragx, neg_kdragy, neg_kdragz, has_drag) = self._constants
         if type(omega_cmd) is np.ndarray:
             omega_cmd = omega_cmd.tolist()
         cx, cy, cz = omega_cmd
@@ -279,7 +295,7 @@ class Quadrotor:
         self._wpx, self._wpy, self._wpz = wx, wy, wz
 
         # 2.-3. mixer with saturation priority roll/pitch > collective > yaw
-        d1, d2, d3, d4 = _mix(0.25 * gain * float(c_cmd), mx * inv4a, my * inv4a, mz * inv4k,
+        d1, d2, d3, d4 = _mix(quarter_gain * float(c_cmd), mx * inv4a, my * inv4a, mz * inv4k,
                               tmin, tmax, half_range)
 
         # 4. motor lag, exact for the held demand; wrench from the step-mean thrust
@@ -299,9 +315,9 @@ class Quadrotor:
 
         # 6a. rotational dynamics: J w_dot = M - w x J w (explicit Euler)
         hx, hy, hz = Jx * wx, Jy * wy, Jz * wz
-        nx = wx + dt * iJx * (Mx - (wy * hz - wz * hy))
-        ny = wy + dt * iJy * (My - (wz * hx - wx * hz))
-        nz = wz + dt * iJz * (Mz - (wx * hy - wy * hx))
+        nx = wx + dt_iJx * (Mx - (wy * hz - wz * hy))
+        ny = wy + dt_iJy * (My - (wz * hx - wx * hz))
+        nz = wz + dt_iJz * (Mz - (wx * hy - wy * hx))
         self._wx, self._wy, self._wz = nx, ny, nz
 
         # 6b. attitude: q <- q (x) exp(dt * w_mid / 2)
@@ -346,9 +362,9 @@ class Quadrotor:
             R00, R01, R02 = 1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)
             R10, R11, R12 = 2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)
             R20, R21, R22 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
-            fbx = -kdragx * (R00 * avx + R10 * avy + R20 * avz) * inv_m
-            fby = -kdragy * (R01 * avx + R11 * avy + R21 * avz) * inv_m
-            fbz = -kdragz * (R02 * avx + R12 * avy + R22 * avz) * inv_m
+            fbx = neg_kdragx * (R00 * avx + R10 * avy + R20 * avz) * inv_m
+            fby = neg_kdragy * (R01 * avx + R11 * avy + R21 * avz) * inv_m
+            fbz = neg_kdragz * (R02 * avx + R12 * avy + R22 * avz) * inv_m
             ax += R00 * fbx + R01 * fby + R02 * fbz
             ay += R10 * fbx + R11 * fby + R12 * fbz
             az += R20 * fbx + R21 * fby + R22 * fbz

@@ -240,7 +240,8 @@ def point1(axis: SampledAxis, s: float) -> list:
     c0, c1, c2, c3 = 2 * u3 - 3 * u2 + 1, (u3 - 2 * u2 + u) * h, -2 * u3 + 3 * u2, (u3 - u2) * h
     pl, tl = axis.point_list, axis.tangent_list
     a, ta, b, tb = pl[k], tl[k], pl[k + 1], tl[k + 1]
-    return [c0 * a[i] + c1 * ta[i] + c2 * b[i] + c3 * tb[i] for i in range(3)]
+    return [c0 * a[0] + c1 * ta[0] + c2 * b[0] + c3 * tb[0], c0 * a[1] + c1 * ta[1] + c2 * b[1] + c3 * tb[1],
+            c0 * a[2] + c1 * ta[2] + c2 * b[2] + c3 * tb[2]]                  # written out: no comprehension
 
 
 def gradient1(axis: SampledAxis, s: float) -> float:
@@ -267,6 +268,11 @@ def tangent_rate1(axis: SampledAxis, s: float):
 
 
 # ------------------------------------------------------------------ nearest point
+#: Newton steps of :func:`refine`: at most 3, the last one below 1e-6 m (what is left is ~kappa step^2), none
+#: where ``d/ds ((p(s) - q) . t(s)) = 1 - d kappa`` is below 0.1 (near a centre of curvature), within 2 samples.
+NEWTON_STEPS, NEWTON_TOLERANCE, NEWTON_MIN_SLOPE, NEWTON_REACH = 3, 1e-6, 0.1, 2
+
+
 def refine(axis: SampledAxis, q: list, dims: int, s: float) -> float:
     """Newton steps on ``(p(s) - q) . t(s) = 0`` (in 3D or the ground plane) from the polyline's ``s``.
 
@@ -274,6 +280,7 @@ def refine(axis: SampledAxis, q: list, dims: int, s: float) -> float:
     distance ``d`` (its kinks); two or three steps make it exact. The
     steps stay within two samples of the start, and are skipped near a
     centre of curvature (``d kappa`` near 1), where the answer is not unique.
+    Sums written out over the components (2D: a zero ``z`` term), in a loop's order.
 
     Parameters
     ----------
@@ -291,20 +298,20 @@ def refine(axis: SampledAxis, q: list, dims: int, s: float) -> float:
         Arc length, m, in ``[0, length]``.
     """
     h, L = axis.spacing, axis.length
-    s0 = s
-    for _ in range(3):
+    s_low, s_high = s - NEWTON_REACH * h, s + NEWTON_REACH * h
+    for _ in range(NEWTON_STEPS):
         c = point1(axis, s)
         t, dt = tangent_rate1(axis, s)
-        f = fp = 0.0
-        for i in range(dims):
-            r = c[i] - q[i]
-            f += r * t[i]
-            fp += t[i] * t[i] + r * dt[i]
-        if fp < 0.1:
+        rx, ry, rz = c[0] - q[0], c[1] - q[1], (c[2] - q[2] if dims == 3 else 0.0)
+        f = rx * t[0] + ry * t[1] + rz * t[2]
+        fp = (t[0] * t[0] + rx * dt[0]) + (t[1] * t[1] + ry * dt[1])
+        if dims == 3:
+            fp += t[2] * t[2] + rz * dt[2]
+        if fp < NEWTON_MIN_SLOPE:
             break
         step = -f / fp
-        s = min(max(s + step, s0 - 2 * h, 0.0), s0 + 2 * h, L)
-        if abs(step) < 1e-6:          # quadratic convergence: what is left is ~kappa * step^2
+        s = min(max(s + step, s_low, 0.0), s_high, L)
+        if abs(step) < NEWTON_TOLERANCE:          # quadratic convergence
             break
     return s
 
@@ -314,8 +321,8 @@ def closest(axis: SampledAxis, p: np.ndarray, dims: int, s_hint, half_window: fl
 
     The closest sample is found with one matrix-vector product
     (``|P_k - q|^2 = |P_k|^2 - 2 P_k . q + |q|^2``), then the two chords
-    that meet there are projected on, and Newton steps on the smooth
-    centreline finish the job (:func:`refine`).
+    that meet there are projected on (plain floats, in 2D with a zero ``z``),
+    and Newton steps on the smooth centreline finish the job (:func:`refine`).
 
     Parameters
     ----------
@@ -347,7 +354,8 @@ def closest(axis: SampledAxis, p: np.ndarray, dims: int, s_hint, half_window: fl
         w = int(half_window / h) + 2
         k0 = int(min(max(float(s_hint), 0.0), axis.length) / h)
         lo, hi = max(0, k0 - w), min(K, k0 + w + 1)
-    j = int(np.argmin(n2[lo:hi] - 2.0 * (P[lo:hi] @ q)))
+    # |P_k - q|^2 - |q|^2, m^2 (ndarray.dot and .argmin: the BLAS product of @ and np.argmin, less overhead)
+    j = int((n2[lo:hi] - 2.0 * P[lo:hi].dot(q)).argmin())
     if s_hint is not None and ((j == 0 and lo > 0) or (j == hi - lo - 1 and hi < K)):
         return closest(axis, p, dims, None, half_window)     # minimum on the window's edge: search all
     k = lo + j
@@ -358,12 +366,12 @@ def closest(axis: SampledAxis, p: np.ndarray, dims: int, s_hint, half_window: fl
         if c < 0 or c > K - 2:
             continue
         a, b = pl[c], pl[c + 1]
-        e = [b[i] - a[i] for i in range(dims)]
-        r0 = [ql[i] - a[i] for i in range(dims)]
-        ee = sum(x * x for x in e)
-        u_raw = sum(r0[i] * e[i] for i in range(dims)) / ee
+        ex, ey, ez = b[0] - a[0], b[1] - a[1], (b[2] - a[2] if dims == 3 else 0.0)     # chord, m
+        rx, ry, rz = ql[0] - a[0], ql[1] - a[1], (ql[2] - a[2] if dims == 3 else 0.0)  # start to point, m
+        ee = ex * ex + ey * ey + ez * ez
+        u_raw = (rx * ex + ry * ey + rz * ez) / ee
         u = min(max(u_raw, 0.0), 1.0)
-        d2 = sum((r0[i] - u * e[i]) ** 2 for i in range(dims))
+        d2 = (rx - u * ex) ** 2 + (ry - u * ey) ** 2 + (rz - u * ez) ** 2
         if d2 < best_d2:
             beyond = 0.0
             if c == 0 and u_raw < 0:

@@ -35,6 +35,10 @@ MIN_AIRSPEED = 1.0
 _SERIES_TAU = 1e-3
 
 
+#: sqrt(3), the zero's weight in the output of the second-order Dryden filter.
+_SQRT3 = math.sqrt(3.0)
+
+
 # ----------------------------------------------------------------- DrydenWind
 @dataclasses.dataclass(frozen=True)
 class DrydenWindParams:
@@ -154,7 +158,7 @@ def _dryden2_transition(tau: float):
 
 
 class DrydenWind(_Wind):
-    """Mean wind plus Dryden turbulence, MIL-F-8785C low-altitude form, in numpy.
+    """Mean wind plus Dryden turbulence, MIL-F-8785C low-altitude form (five filter states, plain floats).
 
     Spectra (spatial frequency ``Omega``, rad/m), with the intensities and scale
     lengths of :class:`DrydenWindParams` (``sigma``, ``scale_lengths``)::
@@ -195,13 +199,14 @@ class DrydenWind(_Wind):
 
     def _setup(self, params):
         super()._setup(params)
-        self._mean = np.array(params.mean)
-        self._sigma = params.sigma
+        self._mean = tuple(params.mean)                              # 3 floats, m/s in W
+        self._sigma = tuple(float(v) for v in params.sigma)          # (sigma_u, sigma_v, sigma_w), m/s
         self._T = params.time_constants
-        self._axes = params.axes
+        self._axis_rows = tuple(tuple(row) for row in params.axes.tolist())  # rows u, v, w in W, nested floats
         self._cache_dt = None
-        self._zu = None
-        self._zv = None
+        self._cache = None
+        self._zu = None           # u's normalized state, float (None before the first query)
+        self._zv = None           # v's and w's normalized filter states, 2 floats each
         self._zw = None
 
     def _reset_state(self):
@@ -220,37 +225,70 @@ class DrydenWind(_Wind):
         return cls(mean=(0.0, 3.0, 0.0), wind_speed_20ft=3.0, altitude=3.0)
 
     def _transitions(self, dt: float):
+        """``(a, b, Fv, Gv, Fw, Gw)`` for a step of ``dt`` s, kept for the last ``dt``.
+
+        ``a``, ``b``: u's decay and noise gain (floats); ``F``, ``G``: the
+        second-order filters' transition and noise factor
+        (:func:`_dryden2_transition`) as nested tuples of floats, ``G`` lower
+        triangular.
+        """
         if self._cache_dt != dt:
             Tu, Tv, Tw = self._T
             a = math.exp(-dt / Tu)
+            Fv, Gv = _dryden2_transition(dt / Tv)
+            Fw, Gw = _dryden2_transition(dt / Tw)
             self._cache = (a, math.sqrt(-math.expm1(-2.0 * dt / Tu)),
-                           _dryden2_transition(dt / Tv), _dryden2_transition(dt / Tw))
+                           *(tuple(map(tuple, M.tolist())) for M in (Fv, Gv, Fw, Gw)))
             self._cache_dt = dt
         return self._cache
+
+    def _uvw(self) -> tuple:
+        """Current turbulence ``(u, v, w)`` in the turbulence axes, 3 floats, m/s."""
+        su, sv, sw = self._sigma
+        zv0, zv1 = self._zv
+        zw0, zw1 = self._zw
+        return su * self._zu, 0.5 * sv * (zv0 + _SQRT3 * zv1), 0.5 * sw * (zw0 + _SQRT3 * zw1)
 
     def turbulence_uvw(self) -> np.ndarray:
         """Current turbulence ``(u, v, w)`` (3,) in the turbulence axes, m/s (after a query)."""
         if self._zu is None:
             raise RuntimeError("DrydenWind.turbulence_uvw called before velocity()")
-        su, sv, sw = self._sigma
-        r3 = math.sqrt(3.0)
-        return np.array([su * self._zu, 0.5 * sv * (self._zv[0] + r3 * self._zv[1]),
-                         0.5 * sw * (self._zw[0] + r3 * self._zw[1])])
+        return np.array(self._uvw())
 
     def velocity(self, t: float, p) -> np.ndarray:
-        """Air velocity (3,) m/s in W at time ``t`` (s); ``p`` is ignored (point model)."""
+        """Air velocity (3,) m/s in W at time ``t`` (s); ``p`` is ignored (point model).
+
+        Plain float arithmetic on the five filter states (one query per
+        physics step); the random draws are the same as ever, five normals
+        per step that advances the time (u, v's two, w's two, in that order).
+        The small matrix products are written out, so the results agree with
+        numpy's BLAS products only to rounding (~1e-16 relative).
+        """
         dt = self._advance(t)
         rng = self._rng
         if self._zu is None:
             if self.params.stationary_start:
-                n = rng.standard_normal(5)
-                self._zu, self._zv, self._zw = float(n[0]), n[1:3], n[3:5]
+                n0, n1, n2, n3, n4 = rng.standard_normal(5).tolist()
+                self._zu, self._zv, self._zw = n0, (n1, n2), (n3, n4)
             else:
-                self._zu, self._zv, self._zw = 0.0, np.zeros(2), np.zeros(2)
+                self._zu, self._zv, self._zw = 0.0, (0.0, 0.0), (0.0, 0.0)
         elif dt > 0:
-            a, b, (Fv, Gv), (Fw, Gw) = self._transitions(dt)
-            n = rng.standard_normal(5)
-            self._zu = a * self._zu + b * float(n[0])
-            self._zv = Fv @ self._zv + Gv @ n[1:3]
-            self._zw = Fw @ self._zw + Gw @ n[3:5]
-        return self._mean + self.turbulence_uvw() @ self._axes
+            a, b, Fv, Gv, Fw, Gw = self._transitions(dt)
+            n0, n1, n2, n3, n4 = rng.standard_normal(5).tolist()
+            self._zu = a * self._zu + b * n0
+            self._zv = _filter_step(Fv, Gv, self._zv, n1, n2)
+            self._zw = _filter_step(Fw, Gw, self._zw, n3, n4)
+        u, v, w = self._uvw()
+        (e00, e01, e02), (e10, e11, e12), (e20, e21, e22) = self._axis_rows
+        m0, m1, m2 = self._mean
+        return np.array((m0 + (u * e00 + v * e10 + w * e20),
+                         m1 + (u * e01 + v * e11 + w * e21),
+                         m2 + (u * e02 + v * e12 + w * e22)))
+
+
+def _filter_step(F, G, z, n0: float, n1: float) -> tuple:
+    """``F z + G n`` of a second-order filter: ``F`` (2, 2) and lower-triangular ``G`` as nested tuples, 2 floats."""
+    (f00, f01), (f10, f11) = F
+    (g00, _), (g10, g11) = G
+    z0, z1 = z
+    return (f00 * z0 + f01 * z1) + g00 * n0, (f10 * z0 + f11 * z1) + (g10 * n0 + g11 * n1)

@@ -434,9 +434,9 @@ class Pipeline:
         be off by up to ``d ds kappa / 2`` at distance ``d``). With ``s_hint``
         the search follows the local branch of the track and falls back to a
         global search when the closest sample is on the window's edge; pass
-        the previous call's ``s``. Cost: about 20 us per call on the 64 m
-        paper track sampled every 5 cm, with or without a hint (see
-        ``tests/test_pipeline.py::test_nearest_is_fast``, limit 50 us).
+        the previous call's ``s``. The simulator calls it every tick:
+        ``benchmarks/nearest_speed.py`` and ``benchmarks/plant_speed.py``
+        measure it (with and without a hint, and with :meth:`collision`).
 
         Parameters
         ----------
@@ -460,8 +460,8 @@ class Pipeline:
         p = np.asarray(p, dtype=float)
         if p.shape != (3,):
             raise ValueError(f"p must be a point of shape (3,) in m, got shape {p.shape}")
-        s, _ = self._closest(p, 3, s_hint)
-        c = self._point1(s)
+        s, _ = centreline.closest(self._axis, p, 3, s_hint, NEAREST_WINDOW + self.D)    # direct: runs every tick
+        c = centreline.point1(self._axis, s)
         x, y, z = p.tolist()
         dist = math.sqrt((x - c[0]) ** 2 + (y - c[1]) ** 2 + (z - c[2]) ** 2)
         return s, np.array(c), np.array(centreline.tangent1(self._axis, s)), dist
@@ -534,7 +534,8 @@ class Pipeline:
             Margin, m (>= 0): the pipe's radius and the ground are inflated by it
             (e.g. the vehicle's radius).
         s_hint : float, optional
-            Arc length near the point, as in :meth:`nearest`.
+            Arc length near the point, as in :meth:`nearest` (e.g. the ``s`` it returned for the same
+            point: a windowed search instead of one over all samples).
 
         Returns
         -------
@@ -553,18 +554,18 @@ class Pipeline:
         clearance = float(clearance)
         if not (clearance >= 0 and math.isfinite(clearance)):
             raise ValueError(f"clearance must be >= 0 m, got {clearance}")
-        s, beyond = self._closest(p, 2, s_hint)
-        axis = self._point1(s)
+        s, beyond = centreline.closest(self._axis, p, 2, s_hint, NEAREST_WINDOW + self.D)  # direct: every tick
+        axis_point = centreline.point1(self._axis, s)
         x, y, z = p.tolist()
         R = 0.5 * self.D + clearance
         if beyond == 0.0:
-            lateral = math.hypot(x - axis[0], y - axis[1])
+            lateral = math.hypot(x - axis_point[0], y - axis_point[1])
             if lateral < R:
                 g = centreline.gradient1(self._axis, s)
-                top = axis[2] + math.sqrt(R * R - lateral * lateral) / math.sqrt(1.0 - g * g)
+                top = axis_point[2] + math.sqrt(R * R - lateral * lateral) / math.sqrt(1.0 - g * g)
                 if z < top:
                     return BELOW_PIPE_TOP
-        if z < axis[2] - 0.5 * self.D + clearance:
+        if z < axis_point[2] - 0.5 * self.D + clearance:
             return BELOW_GROUND
         return None
 

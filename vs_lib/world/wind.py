@@ -112,30 +112,62 @@ class _Wind:
 
 
 class _GaussMarkov:
-    """Independent first-order Gauss-Markov (Ornstein-Uhlenbeck) processes, exactly discretised.
+    """Three independent first-order Gauss-Markov (Ornstein-Uhlenbeck) processes, exactly discretised.
 
     ``x_{k+1} = a x_k + sigma sqrt(1 - a^2) n_k``, ``a = exp(-dt / tau)``, ``n_k ~ N(0, I)``:
     the exact transition of ``dx = -x/tau dt + sigma sqrt(2/tau) dW``, whose stationary
     standard deviation is ``sigma`` and autocorrelation ``exp(-|lag| / tau)``.
+
+    The state is held as three Python floats (one wind vector per physics step,
+    where numpy's per-call cost on a 3-vector would dominate); each step draws
+    ``rng.standard_normal(3)``, and the arithmetic is numpy's elementwise one
+    written out per axis, so the values are the same to the bit. The transition
+    ``(a, sigma sqrt(1 - a^2))`` is kept for the last ``dt`` (the physics step,
+    in a simulation).
+
+    Parameters
+    ----------
+    sigma : array_like (3,)
+        Stationary standard deviation per axis (units of the process).
+    tau : float
+        Correlation time, s (> 0).
+    stationary_start : bool
+        Draw the first state from the stationary distribution (else start at zero).
     """
 
-    def __init__(self, sigma: np.ndarray, tau: float, stationary_start: bool):
-        self.sigma = np.asarray(sigma, dtype=float)
+    def __init__(self, sigma, tau: float, stationary_start: bool):
+        self.sigma = tuple(float(v) for v in np.asarray(sigma, dtype=float).reshape(3))
         self.tau = float(tau)
         self.stationary_start = stationary_start
         self.x = None
+        self._dt = None           # dt (s) of the kept transition ...
+        self._a = 0.0             # ... its decay a = exp(-dt / tau) ...
+        self._b_sigma = None      # ... and noise gains sigma sqrt(1 - a^2) per axis
 
     def reset(self):
         self.x = None
 
-    def step(self, dt, rng) -> np.ndarray:
-        n = self.sigma.shape[0]
+    def step(self, dt, rng) -> tuple:
+        """State after ``dt`` s (None or 0: unchanged; the first call draws the start), 3 floats."""
         if self.x is None:
-            self.x = self.sigma * rng.standard_normal(n) if self.stationary_start else np.zeros(n)
+            if self.stationary_start:
+                n0, n1, n2 = rng.standard_normal(3).tolist()
+                s0, s1, s2 = self.sigma
+                self.x = (s0 * n0, s1 * n1, s2 * n2)
+            else:
+                self.x = (0.0, 0.0, 0.0)
         elif dt is not None and dt > 0:
-            a = math.exp(-dt / self.tau)
-            b = math.sqrt(-math.expm1(-2.0 * dt / self.tau))      # sqrt(1 - a^2), accurate for small dt
-            self.x = a * self.x + (b * self.sigma) * rng.standard_normal(n)
+            if dt != self._dt:
+                self._a = math.exp(-dt / self.tau)
+                b = math.sqrt(-math.expm1(-2.0 * dt / self.tau))      # sqrt(1 - a^2), accurate for small dt
+                s0, s1, s2 = self.sigma
+                self._b_sigma = (b * s0, b * s1, b * s2)
+                self._dt = dt
+            a = self._a
+            g0, g1, g2 = self._b_sigma
+            n0, n1, n2 = rng.standard_normal(3).tolist()
+            x0, x1, x2 = self.x
+            self.x = (a * x0 + g0 * n0, a * x1 + g1 * n1, a * x2 + g2 * n2)
         return self.x
 
 
@@ -269,7 +301,7 @@ class GaussianGust(_Wind):
 
     def _setup(self, params):
         super()._setup(params)
-        self._mean = np.array(params.mean)
+        self._mean = tuple(params.mean)                 # 3 floats, m/s
         self._gm = _GaussMarkov(params.std, params.correlation_time, params.stationary_start)
 
     def _reset_state(self):
@@ -297,7 +329,9 @@ class GaussianGust(_Wind):
     def velocity(self, t: float, p) -> np.ndarray:
         """Air velocity (3,) m/s in W at time ``t`` (s); ``p`` is ignored."""
         dt = self._advance(t)
-        return self._mean + self._gm.step(dt, self._rng)
+        x0, x1, x2 = self._gm.step(dt, self._rng)
+        m0, m1, m2 = self._mean
+        return np.array((m0 + x0, m1 + x1, m2 + x2))
 
 
 # --------------------------------------------------------------------- FanJet
@@ -394,11 +428,11 @@ class FanJet(_Wind):
     def _setup(self, params):
         super()._setup(params)
         self._stochastic = params.turbulence_intensity > 0
-        self._p0 = np.array(params.position)
-        self._d = np.array(params.direction)
+        self._p0 = params.position                      # 3 floats, m in W
+        self._d = params.direction                      # 3 floats, unit
         self._b0 = math.sqrt(2.0) * params.exit_radius
         self._tan = math.tan(math.radians(params.spread_angle_deg))
-        self._bg = np.array(params.background)
+        self._bg = params.background                    # 3 floats, m/s in W
         self._gm = _GaussMarkov(np.ones(3), params.turbulence_time, True)
 
     def _reset_state(self):
@@ -427,24 +461,36 @@ class FanJet(_Wind):
 
     def mean_velocity(self, p) -> np.ndarray:
         """Mean (turbulence-free) air velocity (3,) m/s at ``p`` (3,) m in W, background included."""
-        return self._bg + self._jet(_point(p))
+        j0, j1, j2 = self._jet(*_point(p).tolist())
+        b0, b1, b2 = self._bg
+        return np.array((b0 + j0, b1 + j1, b2 + j2))
 
-    def _jet(self, p: np.ndarray) -> np.ndarray:
-        rel = p - self._p0
-        x = float(rel @ self._d)
+    def _jet(self, px: float, py: float, pz: float) -> tuple:
+        """The mean jet (background excluded) at the point ``(px, py, pz)`` m in W, 3 floats, m/s.
+
+        Plain float arithmetic (one query per physics step): the dot products
+        are summed in axis order, so the result agrees with numpy's (BLAS)
+        ``@`` only to rounding (~1e-16 relative).
+        """
+        (x0, y0, z0), (dx, dy, dz) = self._p0, self._d
+        rx, ry, rz = px - x0, py - y0, pz - z0
+        x = rx * dx + ry * dy + rz * dz                 # along the axis, m
         if x <= 0.0 or self.params.exit_speed == 0.0:
-            return np.zeros(3)
-        radial = rel - x * self._d
-        r2 = float(radial @ radial)
+            return 0.0, 0.0, 0.0
+        qx, qy, qz = rx - x * dx, ry - x * dy, rz - x * dz   # from the axis, m
+        r2 = qx * qx + qy * qy + qz * qz
         b = self._b0 + x * self._tan
-        return (self.params.exit_speed * self._b0 / b * math.exp(-r2 / (b * b))) * self._d
+        speed = self.params.exit_speed * self._b0 / b * math.exp(-r2 / (b * b))
+        return speed * dx, speed * dy, speed * dz
 
     def velocity(self, t: float, p) -> np.ndarray:
         """Air velocity (3,) m/s in W at time ``t`` (s) and point ``p`` (3,) m in W."""
         dt = self._advance(t)
-        jet = self._jet(_point(p))
-        v = self._bg + jet
+        j0, j1, j2 = self._jet(*_point(p).tolist())
+        b0, b1, b2 = self._bg
+        v0, v1, v2 = b0 + j0, b1 + j1, b2 + j2
         if self._stochastic:
-            n = self._gm.step(dt, self._rng)
-            v = v + (self.params.turbulence_intensity * float(np.linalg.norm(jet))) * n
-        return v
+            n0, n1, n2 = self._gm.step(dt, self._rng)
+            k = self.params.turbulence_intensity * math.sqrt(j0 * j0 + j1 * j1 + j2 * j2)
+            return np.array((v0 + k * n0, v1 + k * n1, v2 + k * n2))
+        return np.array((v0, v1, v2))
