@@ -1,70 +1,127 @@
-"""MPC speed: the same ESKF-PRE-VMPC closed loop solved by real-time iterations and by converged IPOPT.
+"""MPC speed: one ESKF-PRE-VMPC update by each QP path, against converged IPOPT, in one run.
 
-Prints, for each solver, the median and p95 wall time of one MPC update (the
-OCP solve inside the controller, Python overhead included) and the closed-loop
-RMSEs of theta and r, then the ratio of the medians and the RMSE differences.
-Rows: RTI with the QP data on CasADi's virtual machine (the default), RTI with
-the QP data compiled to C (``OcpOptions(compile_qp=True)``, skipped with
-``--no-compile``; the first run compiles and caches, see vs_lib.controllers.compile_cache), and
-converged IPOPT.
+Flies the same closed loop (an offset start, 0.3 m beside the pipe and 0.2 rad off
+its heading, then the default track) with each solver and prints, per solver, the
+median and p95 wall time of one OCP solve (``SolveStats.time_ms``: the Python call
+included), the closed-loop RMSEs of theta and r, and the speed-up and RMSE change
+against converged IPOPT. Then it replays a hard start (1.2 m beside the pipe, 0.6
+rad off: thrust and rate bounds active over much of the horizon) with each RTI
+path and prints the median update time with the bounds active.
 
-    python benchmarks/mpc_speed.py [--t-max 20] [--qp hpipm] [--repeats 1] [--no-compile]
+Rows (``--solvers``, default all):
+
+* ``riccati``: the default, the Riccati recursion compiled to C, DAQP on the
+  condensed QP when a bound binds (:mod:`vs_lib.controllers.qp_riccati`);
+* ``riccati-vm``: the same on CasADi's virtual machine (the fallback without a compiler);
+* ``hpipm``, ``qrqp``: the sparse QP of the whole horizon through ``casadi.conic``,
+  its data on the virtual machine (the path before December 2026, hpipm being its default);
+* ``ipopt``: converged interior point, the reference.
+
+    python benchmarks/mpc_speed.py [--t-max 20] [--repeats 1] [--solvers riccati,ipopt]
+
+Measured on the 2-core machine (medians of one run each, the machine shared with
+other work, so compare ratios within a run; ``--t-max 20``):
+
+==================  ==========  =========  ===================  ================
+path                median      p95        bounds active        RMSE r vs IPOPT
+==================  ==========  =========  ===================  ================
+riccati (C)         see README  see README see README           +0.06 %
+riccati (VM)        ~14 ms                                      same as riccati
+hpipm (VM, before)  ~5.8 ms     ~15 ms     fails; qrqp ~30 ms    same as riccati
+qrqp (VM)           ~30 ms                                      same as riccati
+IPOPT (converged)   ~75 ms                                      reference
+==================  ==========  =========  ===================  ================
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 
 import numpy as np
 
 from vs_lib import sim
 from vs_lib.controllers.ocp import OcpOptions
-from vs_lib.controllers.vmpc import VMPCController
+from vs_lib.controllers.vmpc import VMPCController, build_vmpc_ocp
 from vs_lib.controllers.vmpc_problem import VMPCParams
 from vs_lib.sim import scenarios
 
+#: The solvers compared: label -> OCP options.
+SOLVERS = {
+    "riccati": OcpOptions(),
+    "riccati-vm": OcpOptions(compile_qp=False),
+    "hpipm": OcpOptions(qp_solver="hpipm", compile_qp=False),
+    "qrqp": OcpOptions(qp_solver="qrqp", compile_qp=False),
+    "ipopt": OcpOptions(solver="ipopt"),
+}
 
-def run_once(solver: str, qp: str, t_max: float, seed: int, compile_qp: bool = False):
-    opts = OcpOptions(solver=solver, qp_solver=qp, compile_qp=compile_qp)
+#: The hard start: 1.2 m beside the pipe, 0.6 rad off its heading, at rest.
+HARD_START = np.array([math.pi / 2 + 0.6, 1.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+#: Its parameters: no disturbance, depths 3 m, v_hd = 1 m/s, v_zd = 0.
+HARD_P = np.r_[np.zeros(5), 3.0, 3.0, 1.0, 0.0]
+
+
+def closed_loop(opts: OcpOptions, t_max: float, seed: int):
+    """One mission; ``(metrics, solve times (ms))``."""
     ctrl = VMPCController(prediction=True, params=VMPCParams(ocp=opts))
-    # an offset start (0.3 m beside the pipe, 0.2 rad off its heading) so that there is an
-    # error to regulate, then cruise along the default track
     sc = scenarios.paper_sim(t_max=t_max, start_lateral=0.3, start_yaw_offset=0.2)
     res = sim.run(sc, ctrl, seed=seed)
     solve = res.log.diagnostics["solve_ms"]
-    solve = solve[np.isfinite(solve)]
-    return res.metrics, solve
+    return res.metrics, solve[np.isfinite(solve)]
+
+
+def hard_start(opts: OcpOptions, steps: int = 12, repeats: int = 5):
+    """Median update time (ms) over a hard start's first ``steps`` updates, and how many used the bounded QP."""
+    sc = scenarios.paper_sim(t_max=5.0)
+    times, bounded = [], 0
+    for _ in range(repeats):
+        ocp = build_vmpc_ocp(VMPCParams(ocp=opts), sc)
+        x0 = HARD_START.copy()
+        for _ in range(steps):
+            _, st = ocp.solve(x0, HARD_P)
+            times.append(st.time_ms)
+            bounded += "bounded" in st.status or "fallback" in st.status
+            X, _ = ocp.trajectory()
+            x0 = X[1]
+    return float(np.median(times)), bounded / repeats, steps
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--t-max", type=float, default=20.0, help="simulated seconds")
-    ap.add_argument("--qp", default="hpipm", help="QP solver of the RTI scheme (hpipm, qrqp, osqp)")
     ap.add_argument("--repeats", type=int, default=1)
-    ap.add_argument("--no-compile", action="store_true", help="skip the RTI row with compiled QP data")
+    ap.add_argument("--solvers", default=",".join(SOLVERS), help=f"comma-separated, from {', '.join(SOLVERS)}")
     ns = ap.parse_args()
+    chosen = [s.strip() for s in ns.solvers.split(",") if s.strip()]
+    unknown = [s for s in chosen if s not in SOLVERS]
+    if unknown:
+        ap.error(f"--solvers: unknown {unknown}; choose from {list(SOLVERS)}")
     rows = {}
-    variants = [("rti", False, f"RTI ({ns.qp})")]
-    if not ns.no_compile:
-        variants.append(("rti", True, f"RTI ({ns.qp}), C"))
-    variants.append(("ipopt", False, "IPOPT (converged)"))
-    for solver, comp, label in variants:
+    for label in chosen:
         meds, p95s, ms = [], [], None
         for rep in range(ns.repeats):
-            ms, solve = run_once(solver, ns.qp, ns.t_max, seed=rep, compile_qp=comp)
+            ms, solve = closed_loop(SOLVERS[label], ns.t_max, seed=rep)
             meds.append(float(np.median(solve)))
             p95s.append(float(np.percentile(solve, 95)))
         rows[label] = (statistics.median(meds), statistics.median(p95s), ms)
-        print(f"{label:20s} median {rows[label][0]:7.2f} ms   p95 {rows[label][1]:7.2f} ms   "
-              f"RMSE theta {ms['rmse_theta']:.5f}   RMSE r {ms['rmse_r']:.5f}   "
-              f"solver failures {ms.get('ctrl_solver_failures')}   {len(solve)} solves", flush=True)
-    i = rows["IPOPT (converged)"]
-    for label, r in rows.items():
-        if label.startswith("RTI"):
-            print(f"{label}: speed-up of the median over IPOPT {i[0] / r[0]:.1f}x;  RMSE change vs IPOPT: "
-                  f"theta {100 * (r[2]['rmse_theta'] / i[2]['rmse_theta'] - 1):+.1f} %, "
-                  f"r {100 * (r[2]['rmse_r'] / i[2]['rmse_r'] - 1):+.1f} %")
+        print(f"{label:11s} median {rows[label][0]:8.3f} ms   p95 {rows[label][1]:8.3f} ms   "
+              f"RMSE theta {ms['rmse_theta']:.6f}   RMSE r {ms['rmse_r']:.6f}   "
+              f"fallbacks {ms.get('ctrl_qp_fallbacks')}   solver failures {ms.get('ctrl_solver_failures')}   "
+              f"{len(solve)} solves", flush=True)
+    if "ipopt" in rows:
+        i = rows["ipopt"]
+        for label, r in rows.items():
+            if label != "ipopt":
+                print(f"{label}: {i[0] / r[0]:.1f}x faster than converged IPOPT (medians); RMSE change vs IPOPT: "
+                      f"theta {100 * (r[2]['rmse_theta'] / i[2]['rmse_theta'] - 1):+.2f} %, "
+                      f"r {100 * (r[2]['rmse_r'] / i[2]['rmse_r'] - 1):+.2f} %")
+    for label in chosen:
+        if label == "ipopt":
+            continue
+        med, bounded, steps = hard_start(SOLVERS[label])
+        print(f"hard start, {label}: median update {med:.3f} ms over {steps} updates, {bounded:.0f} of them "
+              f"with a bound active (bounded QP or fallback)", flush=True)
 
 
 if __name__ == "__main__":
