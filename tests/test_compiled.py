@@ -18,17 +18,17 @@ def _small_function():
 
 def _toy_ocp(compile_qp: bool):
     """A pendulum-like OCP, small enough to compile in a second or two."""
-    def f(x, u, p):
+    def f(x, u, p, c):
         return ca.vertcat(x[1], -p[0] * ca.sin(x[0]) + u[0])
 
-    def stage(x, u, p):
-        return ca.vertcat(x[0] - p[1], 0.1 * x[1], 0.05 * u[0])
+    def stage(x, u, p, c):
+        return ca.vertcat(x[0] - p[1], c[0] * x[1], c[1] * u[0])
 
-    def terminal(x, p):
+    def terminal(x, p, c):
         return ca.vertcat(3.0 * (x[0] - p[1]), x[1])
 
     return LeastSquaresOcp(f, stage, terminal, nx=2, nu=1, n_p=2, u_lb=[-2.0], u_ub=[2.0],
-                           options=OcpOptions(N=10, tp=0.1, compile_qp=compile_qp))
+                           options=OcpOptions(N=10, tp=0.1, compile_qp=compile_qp), constants=[0.1, 0.05])
 
 
 @pytest.fixture
@@ -85,7 +85,7 @@ def test_compiled_ocp_gives_the_same_solution(cache):
 
 
 def test_compile_option_is_validated():
-    with pytest.raises(ValueError, match="compile_qp must be True or False"):
+    with pytest.raises(ValueError, match="compile_qp must be None, True or False"):
         OcpOptions(compile_qp="yes")
     with pytest.raises(ValueError, match="hpipm_mode must be one of"):
         OcpOptions(hpipm_mode="fast")

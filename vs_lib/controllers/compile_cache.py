@@ -4,8 +4,7 @@
 system's C compiler (``CC``, else ``cc``/``gcc``) and loads it with
 ``casadi.external``. The library is cached under :func:`cache_dir`, keyed by a
 hash of the generated C source, the flags and the CasADi version, so a given
-function is compiled once per machine (a compile of the VMPC's QP data takes
-tens of seconds). Nothing requires a compiler: when none is found, the compile
+function is compiled once per machine. Nothing requires a compiler: when none is found, the compile
 fails, or the library does not load, the original (virtual-machine) function
 is returned with the reason, and a warning says so.
 """
@@ -21,9 +20,11 @@ import warnings
 
 import casadi as ca
 
-#: Default optimization flags (-O1: most of -O2's speed on CasADi's straight-line code
-#: at a fraction of the compile time for functions of ~10^5 instructions).
-DEFAULT_FLAGS = ("-O1",)
+#: Default optimization flags. -O2: the real-time iteration's function (one stage
+#: function mapped over the horizon, about 6 s to compile here) runs about 1.6 times
+#: faster than at -O1. No CPU-specific flags (``-march=native`` gives about 35 % more
+#: but would tie the cached library to this CPU).
+DEFAULT_FLAGS = ("-O2",)
 
 
 def cache_dir() -> str:

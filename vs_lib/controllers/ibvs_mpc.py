@@ -93,6 +93,36 @@ class IBVSMPCParams:
             check.positive(C, name, getattr(self, name), unit=unit)
 
 
+#: Layout of IBVS-MPC's OCP constants ``c`` (11,): ``Phi^1/2`` (2), ``Psi_nu^1/2`` (6), ``t_BC`` (3, m).
+C_SQRT_PHI = slice(0, 2)
+C_SQRT_PSI_NU = slice(2, 8)
+C_T_BC = slice(8, 11)
+
+
+def _image_kinematics(R_BC):
+    """``chi_dot = J(chi) nu`` (Eq. 8) as ``f(x, u, p, c)`` on CasADi symbols, the camera rotation ``R_BC`` as numbers.
+
+    ``p = [psi (3); y1; y2; z1; z2; nu_ref (6)]`` (13,).
+    """
+    def f(x, u, p, c):
+        eta = gen.points_from_chi(x[0], x[1], p[3], p[4], xp=CASADI)
+        J = gen.image_jacobian(eta[0], eta[1], eta[2], eta[3], p[5], p[6], p[0], p[1], p[2],
+                               R_BC, c[C_T_BC], xp=CASADI)
+        return ca.mtimes(J, u)
+
+    return f
+
+
+def _stage_residual(x, u, p, c):
+    """``[Phi^1/2 (chi - chi_d); Psi_nu^1/2 (nu - nu_ref)]`` (8, 1)."""
+    return ca.vertcat(c[C_SQRT_PHI] * (x - ca.DM(CHI_D)), c[C_SQRT_PSI_NU] * (u - p[7:13]))
+
+
+def _terminal_residual(x, p, c):
+    """``Phi^1/2 (chi_N - chi_d)`` (2, 1)."""
+    return c[C_SQRT_PHI] * (x - ca.DM(CHI_D))
+
+
 class IBVSMPCController:
     """IBVS-MPC on the velocity interface: one solve per reliable frame, the command held in between.
 
@@ -117,22 +147,16 @@ class IBVSMPCController:
         self._rows = scenario.rows.normalized(cam)
         self._v_hd, self._rho_d = scenario.v_hd, scenario.rho_d
         self._terrain = pr.terrain or TerrainLawParams.for_camera(cam)
-        sqrt_phi = np.sqrt(np.asarray(pr.phi, float))
-        sqrt_psi = np.sqrt(np.asarray(pr.psi_nu, float))
-        R_BC, t_BC = cam.R_BC, cam.t_BC
-
-        def f(x, u, p):
-            eta = gen.points_from_chi(x[0], x[1], p[3], p[4], xp=CASADI)
-            J = gen.image_jacobian(eta[0], eta[1], eta[2], eta[3], p[5], p[6], p[0], p[1], p[2],
-                                   R_BC, t_BC, xp=CASADI)
-            return ca.mtimes(J, u)
-
-        chi_d = ca.DM(CHI_D)
-        stage = lambda x, u, p: ca.vertcat(sqrt_phi * (x - chi_d), sqrt_psi * (u - p[7:13]))  # noqa: E731
-        terminal = lambda x, p: sqrt_phi * (x - chi_d)  # noqa: E731
+        R_BC = np.array(cam.R_BC, dtype=float)
+        # the weights and the camera offset are constants of the OCP (one compiled OCP serves every
+        # weight); the camera's rotation enters as numbers, part of the OCP's structure
+        constants = np.concatenate([np.sqrt(np.asarray(pr.phi, float)), np.sqrt(np.asarray(pr.psi_nu, float)),
+                                    np.asarray(cam.t_BC, float)])
         lim = np.r_[[pr.v_max] * 3, [pr.w_max] * 3]
         self._lb, self._ub = -lim, lim
-        ocp = LeastSquaresOcp(f, stage, terminal, nx=2, nu=6, n_p=13, u_lb=-lim, u_ub=lim, options=pr.ocp)
+        ocp = LeastSquaresOcp(_image_kinematics(R_BC), _stage_residual, _terminal_residual, nx=2, nu=6, n_p=13,
+                              u_lb=-lim, u_ub=lim, options=pr.ocp, constants=constants,
+                              structure_key=("ibvs-mpc", tuple(R_BC.ravel())))
         self.ocp = self.solver_wrapper(ocp) if self.solver_wrapper is not None else ocp
         # one solve per frame, the command held in between: the solve's budget is a frame period
         self.guard = SolverGuard(self._lb, self._ub, tick_s=1.0 / scenario.camera_sensor.rate_hz)

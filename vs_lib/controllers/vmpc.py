@@ -54,15 +54,23 @@ from __future__ import annotations
 
 import math
 
-import casadi as ca
 import numpy as np
 
 from vs_lib.controllers.failsafe import HOLD, SOLVER, TRACK, Failsafe, hold_command
 from vs_lib.controllers.ocp import LeastSquaresOcp
 from vs_lib.controllers.solver_guard import SolverGuard, first_input_of_plan
 from vs_lib.controllers.terrain_law import TerrainLawParams, vertical_velocity_reference
-from vs_lib.controllers.vmpc_cost import vmpc_residuals
-from vs_lib.controllers.vmpc_problem import VMPCParams, input_bounds, vmpc_dynamics
+from vs_lib.controllers.vmpc_cost import vmpc_constants, vmpc_stage_residual, vmpc_terminal_residual
+from vs_lib.controllers.vmpc_problem import (
+    N_P,
+    P_D_HAT,
+    P_DEPTHS,
+    P_V_HD,
+    P_V_ZD,
+    VMPCParams,
+    input_bounds,
+    vmpc_model,
+)
 from vs_lib.estimation.eskf import ESKFParams
 from vs_lib.estimation.feature_estimator import FeatureEstimator
 from vs_lib.model import state as S
@@ -73,12 +81,21 @@ from vs_lib.vehicle.commands import CtbrCommand, VelocityCommand
 def build_vmpc_ocp(params: VMPCParams, scenario) -> LeastSquaresOcp:
     """The VMPC's OCP for a scenario's camera, rows and mass.
 
-    Parameters of the OCP: ``p = [d_hat (5); z1; z2; v_hd; v_zd]`` (9,).
+    Parameters of the OCP: ``p = [d_hat (5); z1; z2; v_hd; v_zd]`` (9,); its
+    constants are the model's and the weights (:func:`vs_lib.controllers.vmpc_cost.vmpc_constants`),
+    so every VMPC with the same horizon, terminal cost and camera rotation shares
+    one set of compiled functions.
     """
-    stage, terminal = vmpc_residuals(params, scenario)
     lb, ub = input_bounds(params, scenario)
-    return LeastSquaresOcp(vmpc_dynamics(scenario), stage, terminal, nx=S.NX, nu=S.NU, n_p=9,
-                           u_lb=lb, u_ub=ub, options=params.ocp)
+    R_BC = np.array(scenario.camera.R_BC, dtype=float)
+
+    def model(x, u, p, c):
+        return vmpc_model(x, u, p, c, R_BC=R_BC)
+
+    return LeastSquaresOcp(model, vmpc_stage_residual, vmpc_terminal_residual(params.terminal),
+                           nx=S.NX, nu=S.NU, n_p=N_P, u_lb=lb, u_ub=ub, options=params.ocp,
+                           constants=vmpc_constants(params, scenario),
+                           structure_key=("vmpc", params.terminal, tuple(R_BC.ravel())))
 
 
 class VMPCController:
@@ -124,6 +141,7 @@ class VMPCController:
                                  max_solver_failures=pr.max_failures)
         self.estimator.reset(scenario)
         self._u = np.array([0.0, 0.0, 0.0, self._hover])
+        self._x0, self._p = np.zeros(S.NX), np.zeros(N_P)      # the solve's inputs, filled in place
         self._stats = None
         self._stage_cost = math.nan
         self.n_failures = 0
@@ -139,16 +157,18 @@ class VMPCController:
 
     def _solve(self, est, meas):
         """One guarded solve from the estimate; returns the :class:`GuardedSolve` (stats kept for diagnostics)."""
-        x0 = np.r_[est.chi, est.v, meas.psi]
-        vzd = vertical_velocity_reference(est.rho, est.rho_f, self._rho_d, self._v_hd, self._terrain)
-        p = np.r_[est.d_hat, est.z, self._v_hd, vzd]
+        x0, p = self._x0, self._p
+        x0[S.CHI], x0[S.V], x0[S.PSI] = est.chi, est.v, meas.psi
+        p[P_D_HAT], p[P_DEPTHS] = est.d_hat, est.z
+        p[P_V_HD] = self._v_hd
+        p[P_V_ZD] = vertical_velocity_reference(est.rho, est.rho_f, self._rho_d, self._v_hd, self._terrain)
         res = self.guard.solve(self.ocp, x0, p, u_guess=self._u)
         self._stats = res.stats
         self.n_solves += 1
         if res.ok:
             # first stage of the returned plan, same scaling as stats.cost (1/2 ||r||^2)
-            self._stage_cost = 0.5 * float(ca.sumsqr(self.ocp.r(x0, res.u, p))) if hasattr(self.ocp, "r") \
-                else math.nan
+            stage_costs = getattr(self.ocp, "stage_costs", None)
+            self._stage_cost = float(stage_costs[0]) if stage_costs is not None else math.nan
         else:
             self.n_failures += 1
         return res

@@ -143,19 +143,64 @@ class VMPCParams:
         return cls(phi=PAPER_REAL_PHI, **kw)
 
 
-def vmpc_dynamics(scenario):
-    """The VMPC's continuous prediction model ``f(x, u, p)`` on CasADi symbols (Eq. 11, 21).
+#: Layout of the OCP's per-solve parameters ``p`` (9,): ``d_hat`` (5), the depths ``z1, z2`` (m) of the
+#: two feature points at the last frame, ``v_hd`` and ``v_zd`` (m/s).
+P_D_HAT, P_DEPTHS, P_V_HD, P_V_ZD = slice(0, 5), slice(5, 7), 7, 8
+N_P = 9
 
-    ``p = [d_hat (5); z1; z2; v_hd; v_zd]`` (9,); only ``d_hat`` and the
-    depths enter the dynamics.
-    """
+
+#: Layout of the model constants ``c_model`` (15,) of the prediction model (:func:`model_constants`):
+#: the mass (kg), the two feature rows (normalized image ordinates), the camera's rotation
+#: ``R_BC`` (row by row) and its offset ``t_BC`` (m) in the body frame.
+C_MASS = 0
+C_ROWS = slice(1, 3)
+C_R_BC = slice(3, 12)
+C_T_BC = slice(12, 15)
+N_MODEL_CONSTANTS = 15
+
+
+def model_constants(scenario) -> np.ndarray:
+    """The constants of the VMPC's prediction model for a scenario, ``c_model`` (15,) (layout ``C_*``)."""
     cam = scenario.camera
-    m, g = scenario.vehicle.mass, GRAVITY
-    y1, y2 = scenario.rows.normalized(cam)
-    R_BC, t_BC = cam.R_BC, cam.t_BC
+    c = np.zeros(N_MODEL_CONSTANTS)
+    c[C_MASS] = scenario.vehicle.mass
+    c[C_ROWS] = scenario.rows.normalized(cam)
+    c[C_R_BC] = np.asarray(cam.R_BC, float).ravel()
+    c[C_T_BC] = np.asarray(cam.t_BC, float).ravel()
+    return c
+
+
+def _matrix3(v):
+    """A 3 x 3 matrix from its 9 entries row by row (numpy or CasADi)."""
+    return np.reshape(v, (3, 3)) if isinstance(v, np.ndarray) else ca.reshape(v, 3, 3).T
+
+
+def vmpc_model(x, u, p, c, R_BC=None):
+    """The VMPC's continuous prediction model ``f(x, u, p, c)`` on CasADi symbols (Eq. 11, 21).
+
+    ``p = [d_hat (5); z1; z2; v_hd; v_zd]`` (9,); only ``d_hat`` and the depths
+    enter the dynamics. ``c`` starts with the model constants of :func:`model_constants`
+    (mass, rows, camera mounting), as symbols or numbers. ``R_BC`` (3, 3), when
+    given as numbers, replaces ``c``'s rotation: the VMPC's OCP passes the
+    camera's rotation as numbers, whose zeros and ones prune about a fifth of the
+    model's arithmetic (the rotation is then part of the OCP's structure, as the
+    horizon is; both of the paper's vehicles have the same downward mounting).
+    """
+    y1, y2 = c[C_ROWS][0], c[C_ROWS][1]
+    R = _matrix3(c[C_R_BC]) if R_BC is None else np.asarray(R_BC, float)
+    z1, z2 = p[P_DEPTHS][0], p[P_DEPTHS][1]
+    return gen.unified_dynamics(x, u, p[P_D_HAT], c[C_MASS], GRAVITY, y1, y2, z1, z2, R, c[C_T_BC], xp=CASADI)
+
+
+def vmpc_dynamics(scenario):
+    """The VMPC's continuous prediction model ``f(x, u, p)`` with a scenario's constants (Eq. 11, 21).
+
+    ``p = [d_hat (5); z1; z2; v_hd; v_zd]`` (9,); see :func:`vmpc_model`.
+    """
+    c = model_constants(scenario)
 
     def f(x, u, p):
-        return gen.unified_dynamics(x, u, p[0:5], m, g, y1, y2, p[5], p[6], R_BC, t_BC, xp=CASADI)
+        return vmpc_model(x, u, p, c)
 
     return f
 
@@ -163,7 +208,7 @@ def vmpc_dynamics(scenario):
 def output_error(x, p):
     """``x_o - x_od = [theta - pi/2; r; v_h - v_hd; v_z - v_zd]`` (4,1) on CasADi symbols (Eq. 19, 23)."""
     v_h = ca.cos(x[S.ALPHA]) * x[S.VX] + ca.sin(x[S.ALPHA]) * x[S.VY]
-    return ca.vertcat(x[S.THETA] - math.pi / 2, x[S.R], v_h - p[7], x[S.VZ] - p[8])
+    return ca.vertcat(x[S.THETA] - math.pi / 2, x[S.R], v_h - p[P_V_HD], x[S.VZ] - p[P_V_ZD])
 
 
 def input_bounds(params: VMPCParams, scenario):
