@@ -7,15 +7,36 @@ world-frame velocity (3) and the lumped disturbance on those five channels
 Layers:
 
 * :func:`eskf_step`: one step of Eq. (15), a pure function in predictor form
-  (the estimate at ``k+1`` from the measurement at ``k``).
+  (the estimate at ``k+1`` from the measurement at ``k``). It is the readable,
+  textbook version (the teaching notebooks use it) and the reference the
+  stateful filter is tested against; :func:`filtered_estimate` is the same
+  for the filtered estimate at ``k`` that the predictor form propagates.
 * :class:`FeaturePredictor`: Eq. (16): between camera frames the feature is
   propagated open loop by ``T_s J_k nu_k`` with ``J_k`` frozen at the last
   reliable frame; a reliable frame resets it.
 * :class:`ESKF`: the stateful filter on top. Each step it builds ``A_bar``,
-  ``B_bar`` and ``c`` from the generated model (:func:`vs_lib.model.eskf_matrices`:
-  ``J`` from the current features and depths, ``R_WB`` from the attitude),
-  switches ``R_k`` between ``R0`` and ``R1`` (Eq. 17), gates outliers by their
-  innovation, and keeps the gain, the innovation and its NIS.
+  ``B_bar`` and ``c`` of Eq. (14) (``J`` from the current features and depths,
+  ``R_WB`` from the attitude), switches ``R_k`` between ``R0`` and ``R1``
+  (Eq. 17), gates outliers by their innovation, and keeps the gain, the
+  innovation and its NIS.
+
+:meth:`ESKF.step` is the fast path of the same Eq. (14)-(15), about three times
+faster than the readable functions (``benchmarks/eskf_speed.py``): work arrays
+allocated once per filter and written in place (``out=``), no ``np.eye``,
+``np.block`` or argument checks per step beyond what the model functions would
+refuse; ``J`` by the generated expression on Python floats; only the entries of
+``A_bar``, ``B_bar``, ``c`` that vary written; one solve of the 5x5 innovation
+matrix, shared by the filtered estimate and the predictor gain; the Joseph form
+as one product ``W Pi W^T``; ``P_filt``, ``K`` and the NIS worked out only when
+read. ``tests/test_eskf_fast.py`` checks it against :func:`eskf_step`,
+:func:`filtered_estimate`, :func:`vs_lib.model.image_jacobian` and
+:func:`vs_lib.model.eskf_matrices` (to 1e-12 of each array's largest entry,
+covariances included, also on a replayed closed-loop mission). A change to
+Eq. (14) or (15) goes into both.
+
+:class:`ESKFParams` and the named tunings are defined in
+``vs_lib/estimation/params.py`` (and imported from here), the generated model
+on Python floats in ``vs_lib/estimation/floatmodel.py``.
 
 Gravity: ``c = [ts G g_z; 0]`` with ``g_z = -9.81`` (the paper's ``+G g`` with
 ``G = e5`` is only right with the signed component, see notebook 02).
@@ -23,20 +44,49 @@ Gravity: ``c = [ts G g_z; 0]`` with ``g_z = -9.81`` (the paper's ``+G g`` with
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 
-from vs_lib import model
 from vs_lib import validation as check
+from vs_lib.estimation.floatmodel import FLOATS, ImageJacobian, as_floats
+# ESKFParams and the tunings live in params.py; this module is where the filter is imported from
+from vs_lib.estimation.params import (GATE_CHI2_2DOF_999, TUNING_AS_PRINTED, TUNING_AUTHORS,  # noqa: F401
+                                      TUNING_STEP_SCALED, TUNINGS, ESKFParams, tuning)
+from vs_lib.model import _generated as gen
+from vs_lib.model import state as S
 from vs_lib.model.features import points_from_chi
+from vs_lib.model.unified import GRAVITY
 
 NX_BAR = 10      # [chi (2); v (3); d (5)]
 NY = 5           # [chi (2); v (3)]
 C_BAR = np.hstack([np.eye(NY), np.zeros((NY, NY))])
-#: Chi-square quantile (2 dof, 99.9 %) for the innovation gate on chi.
-GATE_CHI2_2DOF_999 = 13.815510557964274
+#: Blocks of ``x_bar`` (10,) and ``y`` (5,): ``chi`` and ``v_W`` sit where the unified state has them.
+CHI, V = S.CHI, S.V
+Y = slice(0, NY)             # the measured part [chi; v_W] (what C_BAR picks)
+D = slice(NY, NX_BAR)        # the lumped disturbance d
+#: ``J`` is written through the estimated ``chi`` at ``theta`` clipped to [margin, pi - margin], rad.
+THETA_MARGIN = 1e-3
+#: Column of ``R_WB`` that is the body z axis (the thrust direction) in W.
+BODY_Z = 2
+
+
+def nis_2x2(e0: float, e1: float, s00: float, s01: float, s10: float, s11: float) -> float:
+    """``e^T S^-1 e`` of a 2-vector ``e = (e0, e1)`` and a 2x2 matrix ``S = [[s00, s01], [s10, s11]]``.
+
+    The NIS of a 2-dof innovation (the gates on ``chi``), by Cramer's rule on
+    Python floats: for a 2x2 matrix several times faster than
+    ``numpy.linalg.solve``, and the same number to round-off.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        When ``det S = 0`` (as ``numpy.linalg.solve`` does for a singular matrix).
+    """
+    det = s00 * s11 - s01 * s10
+    if det == 0.0:
+        raise np.linalg.LinAlgError("Singular matrix")
+    return (e0 * (s11 * e0 - s01 * e1) + e1 * (s00 * e1 - s10 * e0)) / det
 
 
 def q_matrices(q, S_k):
@@ -53,6 +103,19 @@ def q_matrices(q, S_k):
 def alpha_from(Q1, P0) -> float:
     """``alpha = sqrt(tr Q1_0 / tr P0)`` (Eq. 15)."""
     return math.sqrt(float(np.trace(Q1)) / float(np.trace(P0)))
+
+
+def _disturbance_term(Q1, alpha: float, variant: str) -> np.ndarray:
+    """The disturbance-change term of the covariance recursion (Eq. 15), (10, 10).
+
+    ``Q1`` for ``variant="paper"``; ``(1 + 1/alpha) Q1`` for ``"bai"`` (``Q1``
+    when ``alpha = 0``). Any other ``variant`` raises ``ValueError``.
+    """
+    if variant == "paper":
+        return Q1
+    if variant == "bai":
+        return (1.0 + 1.0 / alpha) * Q1 if alpha > 0 else Q1
+    raise ValueError(f"variant must be 'paper' or 'bai', got {variant!r}")
 
 
 def eskf_step(x_hat, P, y, u, A, B, c, R, Q1, Q2, alpha, variant: str = "paper"):
@@ -102,7 +165,8 @@ def eskf_step(x_hat, P, y, u, A, B, c, R, Q1, Q2, alpha, variant: str = "paper")
         non-finite entry, ``P`` not symmetric positive semi-definite, ``R``
         not symmetric positive definite, ``alpha`` not a finite number >= 0,
         an unknown ``variant``. (The stateful :class:`ESKF` checks its
-        parameters once and steps with the unchecked core.)
+        parameters once and steps with its own fast path, tested against
+        this function.)
     """
     f = "eskf_step"
     x_hat = check.finite_array(f, "x_hat", x_hat, (NX_BAR,))
@@ -127,161 +191,60 @@ def _eskf_step(x_hat, P, y, u, A, B, c, R, Q1, Q2, alpha, variant: str = "paper"
     K = -A @ np.linalg.solve(S.T, PCt.T).T
     x_next = A @ x_hat + B @ u + c - K @ (y - C @ x_hat)
     AKC = A + K @ C
-    if variant == "paper":
-        q1 = Q1
-    elif variant == "bai":
-        q1 = (1.0 + 1.0 / alpha) * Q1 if alpha > 0 else Q1
-    else:
-        raise ValueError(f"variant must be 'paper' or 'bai', got {variant!r}")
+    q1 = _disturbance_term(Q1, alpha, variant)
     P_next = (1.0 + alpha) * AKC @ P @ AKC.T + K @ R @ K.T + q1 + Q2
     P_next = 0.5 * (P_next + P_next.T)
     return x_next, P_next, K
 
 
-@dataclasses.dataclass(frozen=True)
-class ESKFParams:
-    """Tuning of the ESKF (Table II (a); ``q`` is ours).
+def filtered_estimate(x_hat, P, y, R, alpha):
+    """The filtered estimate at step k behind the predictor form of Eq. (15).
 
-    Attributes
-    ----------
-    R0 : tuple (5,)
-        Diagonal of ``R_k`` for a fresh image (chi in rad^2 / normalized^2, v in (m/s)^2).
-    R1 : tuple (5,)
-        Diagonal of ``R_k`` for a predicted feature (Eq. 17), ``R1 >= R0``.
-    S_k : tuple (5,)
-        Diagonal of the process-noise bound ``S_k``.
-    P0 : tuple (10,)
-        Diagonal of the initial covariance (> 0).
-    q : tuple (5,)
-        Bounds on ``E(D_i^2)``, the squared change of each disturbance per
-        step. The paper gives none. We take ``(dd/dt)^2 ts^2`` for rates of
-        change of the disturbance of about 0.1 (rad/s)/s on the feature
-        channels and 1 (m/s^2)/s on the velocity channels, at ts = 0.01 s.
-    variant : str
-        ``"paper"`` (Eq. 15 as printed) or ``"bai"`` (factor ``1 + 1/alpha``).
-    gate_chi2 : float
-        Innovation gate on the chi part of a fresh frame (NIS, 2 dof); a frame
-        above it is treated as no frame. ``inf`` disables the gate.
-    gate_max_rejects : int
-        After this many consecutive rejected frames the next one is accepted,
-        so that a real jump (or a diverged estimate) cannot lock the filter out.
-    """
-
-    R0: tuple = (0.01, 0.01, 0.01, 0.01, 0.01)
-    R1: tuple = (0.1, 0.1, 0.01, 0.01, 0.01)
-    S_k: tuple = (0.001, 0.001, 0.001, 0.001, 0.001)
-    P0: tuple = (0.5,) * 5 + (1.0,) * 5
-    q: tuple = (1e-6, 1e-6, 1e-4, 1e-4, 1e-4)
-    variant: str = "paper"
-    gate_chi2: float = GATE_CHI2_2DOF_999
-    gate_max_rejects: int = 5
-
-    @classmethod
-    def as_printed(cls) -> "ESKFParams":
-        """Eq. (15) exactly as printed, with Table II(a)'s ``R0``, ``R1``, ``S_k``, ``P0`` and *our* ``q``.
-
-        Table II gives ``R0 = 0.01 I``, ``R1 = diag(0.1, 0.1, 0.01, 0.01, 0.01)``,
-        ``S_k = 0.001 I`` and ``P0`` (0.5 on the states, 1 on the disturbances)
-        but no ``q``: ours is ``(1e-6, 1e-6, 1e-4, 1e-4, 1e-4)`` (see the class
-        docstring), which gives ``alpha = sqrt(tr Q1 / tr P0) ~ 0.028``. The
-        covariance recursion has no ``(1 + 1/alpha)`` factor on ``Q1``
-        (``variant="paper"``). These are the defaults of ``ESKFParams()``.
-        """
-        return cls()
-
-    @classmethod
-    def authors(cls) -> "ESKFParams":
-        """The numbers of the authors' public code (their disturbance-observer header).
-
-        ``q = 1e-8`` on every disturbance channel, so ``Q_k = 5 diag(q)``,
-        ``Q1 = 4 Q_k`` and ``alpha = sqrt(tr Q1 / tr P0) ~ 3.65e-4``, computed
-        once from ``P0`` (0.5 on the states, 1 on the disturbances) as they do;
-        the factor ``(1 + 1/alpha)`` on ``Q1`` of Bai's bound (``variant="bai"``);
-        ``R0 = 0.01 I``, ``R1 = 0.1 I`` on all five channels (the paper's Table
-        II prints 0.01 on the velocity channels of ``R1``), ``S_k = 0.001 I``.
-        No noise term is scaled by the step length, as there.
-        """
-        return cls(R0=(0.01,) * 5, R1=(0.1,) * 5, S_k=(0.001,) * 5, P0=(0.5,) * 5 + (1.0,) * 5,
-                   q=(1e-8,) * 5, variant="bai")
-
-    @classmethod
-    def step_scaled(cls, step_s: float, frame_period_s: float, base: "ESKFParams | None" = None) -> "ESKFParams":
-        """``base`` (default :meth:`as_printed`) with its noise stated per unit time instead of per step (ours).
-
-        Eq. (15) adds ``S_k`` and ``Q1`` (through ``q``) once per filter step, so
-        a filter stepping at 100 Hz assumes 1 / (0.01 s x 15 Hz) = 6.7 times
-        more process noise per second than one stepping at the 15 Hz frames. Here
-        the frame period is the reference: with ``f = step_s / frame_period_s``,
-        ``S_k`` and ``q`` are multiplied by ``f`` (a random walk's variance grows
-        with time) and ``R1`` on ``chi`` is divided by ``f``: the ``1/f``
-        pseudo-measurements of one frame interval all carry that frame's error,
-        so together they get the weight of about one measurement. ``alpha`` then
-        follows from the scaled ``Q1`` by its formula. For a filter that steps
-        once per frame (``f = 1``) this is ``base`` itself.
-
-        Parameters
-        ----------
-        step_s : float
-            The filter's step, s (> 0, at most ``frame_period_s``).
-        frame_period_s : float
-            The camera's frame period, s (> 0).
-        base : ESKFParams, optional
-        """
-        for name, v in (("step_s", step_s), ("frame_period_s", frame_period_s)):
-            check.positive("ESKFParams.step_scaled", name, v, unit="s", types=(int, float))
-        if step_s > frame_period_s * (1 + 1e-9):
-            raise ValueError(f"ESKFParams.step_scaled: step_s must be <= frame_period_s "
-                             f"({frame_period_s:g} s), got {step_s:g} s")
-        base = base if base is not None else cls.as_printed()
-        f = min(1.0, step_s / frame_period_s)
-        R1 = (base.R1[0] / f, base.R1[1] / f) + tuple(base.R1[2:])
-        return dataclasses.replace(base, S_k=tuple(f * x for x in base.S_k), q=tuple(f * x for x in base.q),
-                                   R1=R1)
-
-    def __post_init__(self):
-        for name, n in (("R0", 5), ("R1", 5), ("S_k", 5), ("P0", 10), ("q", 5)):
-            check.diagonal("ESKFParams", name, getattr(self, name), n)
-        if np.any(np.asarray(self.P0) <= 0):
-            raise ValueError(f"ESKFParams.P0 must be positive definite (all diagonal entries > 0), got {self.P0}")
-        if np.any(np.asarray(self.R0) <= 0):
-            raise ValueError(f"ESKFParams.R0 must be positive definite (entries > 0), got {self.R0}")
-        if np.any(np.asarray(self.R1) < np.asarray(self.R0)):
-            raise ValueError(f"ESKFParams.R1 must be >= R0 entry by entry (Eq. 17), got R1={self.R1}, R0={self.R0}")
-        if self.variant not in ("paper", "bai"):
-            raise ValueError(f"ESKFParams.variant must be 'paper' or 'bai', got {self.variant!r}")
-        if not self.gate_chi2 > 0:
-            raise ValueError(f"ESKFParams.gate_chi2 must be > 0, got {self.gate_chi2}")
-        if int(self.gate_max_rejects) != self.gate_max_rejects or self.gate_max_rejects < 0:
-            raise ValueError(f"ESKFParams.gate_max_rejects must be a whole number >= 0, got {self.gate_max_rejects}")
-
-
-#: Named filter tunings (:func:`tuning`): Eq. (15) as printed with our q, the authors' code, per unit time.
-TUNING_AS_PRINTED, TUNING_AUTHORS, TUNING_STEP_SCALED = "as-printed", "authors", "step-scaled"
-TUNINGS = (TUNING_AS_PRINTED, TUNING_AUTHORS, TUNING_STEP_SCALED)
-
-
-def tuning(name: str, step_s: float, frame_period_s: float) -> ESKFParams:
-    """The :class:`ESKFParams` preset called ``name`` for a filter stepping every ``step_s`` s.
+    The update of the inflated prior ``P' = (1 + alpha) P`` with ``y``:
+    ``G = P' C^T (C P' C^T + R)^-1``, ``x_filt = x_hat + G (y - C x_hat)``,
+    ``P_filt = P' - G C P'``, ``C = [I5 0]``. The predictor of
+    :func:`eskf_step` is its prediction: ``K = -A G`` and
+    ``x_hat+ = A x_filt + B u + c``. :class:`ESKF` keeps it as ``x_filt``,
+    ``P_filt``.
 
     Parameters
     ----------
-    name : str
-        One of :data:`TUNINGS`: ``"as-printed"`` (:meth:`ESKFParams.as_printed`),
-        ``"authors"`` (:meth:`ESKFParams.authors`) or ``"step-scaled"``
-        (:meth:`ESKFParams.step_scaled` of the as-printed numbers).
-    step_s : float
-        The filter's nominal step, s: the state period for ESKF-PRE, the frame
-        period for the frames-only ESKF (only ``"step-scaled"`` uses it).
-    frame_period_s : float
-        The camera's frame period, s.
+    x_hat : ndarray (10,)
+        Estimate ``[chi; v_W; d_hat]`` at step k (given measurements up to k-1).
+    P : ndarray (10, 10)
+        Its covariance bound.
+    y : ndarray (5,)
+        Measurement ``[chi; v_W]`` at step k.
+    R : ndarray (5, 5)
+        Measurement noise covariance ``R_k``.
+    alpha : float
+        Inflation ``alpha >= 0``.
+
+    Returns
+    -------
+    x_filt : ndarray (10,)
+    P_filt : ndarray (10, 10)
+
+    Raises
+    ------
+    ValueError
+        As :func:`eskf_step`, naming the argument.
     """
-    if name == TUNING_AS_PRINTED:
-        return ESKFParams.as_printed()
-    if name == TUNING_AUTHORS:
-        return ESKFParams.authors()
-    if name == TUNING_STEP_SCALED:
-        return ESKFParams.step_scaled(step_s, frame_period_s)
-    raise ValueError(f"ESKF tuning must be one of {TUNINGS}, got {name!r}")
+    f = "filtered_estimate"
+    x_hat = check.finite_array(f, "x_hat", x_hat, (NX_BAR,))
+    P = check.psd_matrix(f, "P", P, NX_BAR)
+    y = check.finite_array(f, "y", y, (NY,))
+    R = check.psd_matrix(f, "R", R, NY, definite=True)
+    alpha = check.nonnegative(f, "alpha", alpha)
+    return _filtered_estimate(x_hat, P, y, R, alpha)
+
+
+def _filtered_estimate(x_hat, P, y, R, alpha):
+    """:func:`filtered_estimate` without the argument checks."""
+    C = C_BAR
+    Pi = (1.0 + alpha) * P
+    G = np.linalg.solve(C @ Pi @ C.T + R, C @ Pi).T
+    return x_hat + G @ (y - C @ x_hat), Pi - G @ C @ Pi
 
 
 class FeaturePredictor:
@@ -294,6 +257,7 @@ class FeaturePredictor:
 
     def __init__(self, camera):
         self.camera = camera
+        self._jacobian = ImageJacobian(camera)
         self.chi_p = None
         self.J = None
 
@@ -302,15 +266,15 @@ class FeaturePredictor:
         self.J = None
 
     def correct(self, chi, eta, z, psi) -> None:
-        """A new reliable frame: reset ``chi_p`` and refresh ``J_k``."""
+        """A new reliable frame: reset ``chi_p`` (2,), refresh ``J_k`` (2, 6) at ``eta`` (4,), ``z`` (2,) m, ``psi`` (3,) rad."""
         self.chi_p = np.array(chi, dtype=float)
-        self.J = model.image_jacobian(eta, z, psi, self.camera)
+        self.J = self._jacobian(eta, z, psi)
 
     def predict(self, ts: float, nu) -> np.ndarray:
         """Propagate by ``ts J_k nu`` (open loop) and return ``chi_p`` (2,)."""
         if self.chi_p is None:
             raise RuntimeError("FeaturePredictor.predict before the first reliable frame")
-        self.chi_p = self.chi_p + ts * (self.J @ np.asarray(nu, dtype=float))
+        self.chi_p = self.chi_p + ts * np.dot(self.J, np.asarray(nu, dtype=float))
         return self.chi_p
 
 
@@ -322,17 +286,33 @@ class ESKF:
     params : ESKFParams
     camera : Camera
     mass : float
-        The controller's belief of the mass, kg.
+        The controller's belief of the mass, kg (> 0).
     rows_y : (float, float)
         Normalized rows of ``eta1``, ``eta2`` (used to write ``J`` through the
         estimated ``chi`` when no fresh frame gives the points).
+
+    Attributes
+    ----------
+    x_hat : ndarray (10,) or None
+        The predicted estimate ``[chi; v_W; d_hat]`` for the next step (None before :meth:`reset`).
+    P : ndarray (10, 10) or None
+        Its covariance bound.
+    x_filt : ndarray (10,)
+        The filtered estimate at the instant of the last step (:attr:`P_filt` its covariance).
+    K : ndarray (10, 5)
+        The last predictor-form gain of Eq. (15).
+    innovation : ndarray (5,)
+        The last innovation ``y - C x_hat``.
+
+    Every step binds these to new arrays: the filter never writes into an
+    array it has handed out, only into its own work arrays.
     """
 
     def __init__(self, params: ESKFParams, camera, mass: float, rows_y):
         self.params = params
         self.camera = camera
-        self.mass = float(mass)
-        self.rows_y = tuple(rows_y)
+        self.mass = check.positive("ESKF", "mass", mass, unit="kg")
+        self.rows_y = tuple(float(y) for y in rows_y)
         self.R0 = np.diag(params.R0)
         self.R1 = np.diag(params.R1)
         self.P0 = np.diag(params.P0)
@@ -340,36 +320,143 @@ class ESKF:
         self.alpha = alpha_from(self.Q1, self.P0)
         self.x_hat = None
         self.P = None
+        self._jacobian = ImageJacobian(camera)
+        self._init_work_arrays()
+        self._filt_of = None            # (P, L^T) of the last step, for P_filt
+        self._P_filt = None
+        self._K = None
+        self._nis_of = None             # (P, R_k) of the last step, for nis
+
+    #: Attributes that are views into the work arrays: not pickled or copied, but bound again.
+    _VIEWS = ("_A_bar_T", "_c_bar", "_At_ts", "_At_v_chi", "_At_Y", "_At_D", "_Bt_omega_chi", "_Bt_thrust",
+              "_xu1_x", "_xu1_u", "_WT_Y", "_WT_D", "_WT_AL", "_Pi_P")
+
+    def _init_work_arrays(self) -> None:
+        """The arrays :meth:`step` writes into (allocated once per filter).
+
+        Eq. (14): the transposed matrices are stacked as ``E = [A_bar^T; B_bar^T;
+        c_bar^T]`` (15, 10), so that ``A_bar x + B_bar u + c_bar = [x; u; 1] @ E``;
+        ``E`` starts as ``[I; 0; 0]`` and :meth:`_discretize` writes the entries
+        that vary. Kept transposed, ``A_bar``'s blocks of columns are blocks of
+        rows, contiguous, which NumPy writes fastest; ``W`` below is kept so too.
+        Eq. (15): ``W = [A + K C, A L, I]`` (10, 25) and, one for each ``R_k``,
+        ``Pi = blkdiag((1 + alpha) P / 2, R_k / 2, (q1 + Q2) / 2)`` (25, 25), so
+        that ``M = W Pi W^T`` (10, 10) gives the symmetrized Joseph form as ``M + M^T``.
+        """
+        n, m, nu = NX_BAR, NY, S.NU
+        self._E = np.zeros((n + nu + 1, n))
+        np.fill_diagonal(self._E[:n], 1.0)
+        self._ts = None                                   # the ts that A_bar's and c_bar's ts entries hold
+        self._xu1 = np.zeros(n + nu + 1)                  # [x_filt; u; 1]
+        self._xu1[n + nu] = 1.0
+        inflate = 1.0 + self.alpha
+        self._R_inflated = {True: self.R0 / inflate, False: self.R1 / inflate}
+        self._S_k = np.empty((m, m))
+        self._W_T = np.zeros((2 * n + m, n))
+        self._W_T[n + m:] = np.eye(n)
+        Q = _disturbance_term(self.Q1, self.alpha, self.params.variant) + self.Q2
+        self._Pi = {}
+        for fresh, R in ((True, self.R0), (False, self.R1)):
+            Pi = np.zeros((2 * n + m, 2 * n + m))
+            Pi[n:n + m, n:n + m] = 0.5 * R
+            Pi[n + m:, n + m:] = 0.5 * Q
+            self._Pi[fresh] = Pi
+        self._half_inflate = np.array(0.5 * inflate)      # 0-d: a Python float would be converted on each use
+        self._PiW = np.empty((2 * n + m, n))
+        self._M = np.empty((n, n))
+        self._Le = np.empty(n)
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        """The views of the work arrays that :meth:`step` writes through (:data:`_VIEWS`)."""
+        n, m, nu = NX_BAR, NY, S.NU
+        self._A_bar_T = At = self._E[:n]
+        Bt, self._c_bar = self._E[n:n + nu], self._E[n + nu]
+        self._At_ts, self._At_v_chi = At[D, Y], At[V, CHI]      # ts I, ts J_v^T
+        self._At_Y, self._At_D = At[Y], At[D]
+        self._Bt_omega_chi, self._Bt_thrust = Bt[S.OMEGA, CHI], Bt[S.C, V]
+        self._xu1_x, self._xu1_u = self._xu1[:n], self._xu1[n:n + nu]
+        WT = self._W_T
+        self._WT_Y, self._WT_D, self._WT_AL = WT[Y], WT[D], WT[n:n + m]
+        self._Pi_P = {fresh: Pi[:n, :n] for fresh, Pi in self._Pi.items()}
+
+    def __getstate__(self) -> dict:
+        # a pickled or copied view would no longer write into its array: leave the views out, bind them again
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
 
     def reset(self, chi0, v0) -> None:
         """Start from a first feature and velocity, ``d_hat = 0``, ``P = P0``."""
         self.x_hat = np.concatenate([np.asarray(chi0, float), np.asarray(v0, float), np.zeros(5)])
         self.P = self.P0.copy()
-        self.K = np.zeros((NX_BAR, NY))
+        self._K = np.zeros((NX_BAR, NY))
         self.innovation = np.zeros(NY)
-        self.nis = 0.0
+        self._nis_of = None
         self.rejects = 0
         self.n_rejected = 0
         self.x_filt = self.x_hat.copy()
-        self.P_filt = self.P.copy()
+        self._filt_of = None
+        self._P_filt = self.P.copy()
 
     @property
     def chi(self) -> np.ndarray:
-        return self.x_hat[0:2]
+        return self.x_hat[CHI]
 
     @property
     def v(self) -> np.ndarray:
-        return self.x_hat[2:5]
+        return self.x_hat[V]
 
     @property
     def d_hat(self) -> np.ndarray:
-        return self.x_hat[5:10]
+        return self.x_hat[D]
+
+    @property
+    def K(self) -> np.ndarray | None:
+        """The predictor-form gain (10, 5) of the last step, ``K = -A L`` (zero after :meth:`reset`, None before).
+
+        Worked out on the first read after a step (the filter itself does not use it).
+        """
+        if self._K is None and self._filt_of is not None:
+            self._K = np.negative(self._WT_AL.T)
+        return self._K
+
+    @property
+    def P_filt(self) -> np.ndarray | None:
+        """Covariance (10, 10) of :attr:`x_filt`: ``(1 + alpha) (P - L C P)`` of the last step (see :meth:`_update`).
+
+        Worked out on the first read after a step (the filter itself does not use it); None before :meth:`reset`.
+        """
+        if self._P_filt is None and self._filt_of is not None:
+            P, Lt = self._filt_of
+            self._P_filt = (1.0 + self.alpha) * (P - Lt.T @ P[Y, :])
+        return self._P_filt
+
+    @property
+    def nis(self) -> float:
+        """NIS (5 dof) of the last step's innovation, ``e^T (C P C^T + R_k)^-1 e`` (0 before the first step).
+
+        Worked out when read, from that step's prior ``P`` and ``R_k`` (the filter itself does not use it).
+        """
+        if self._nis_of is None:
+            return 0.0
+        P, R = self._nis_of
+        S_k = C_BAR @ P @ C_BAR.T + R
+        return float(self.innovation @ np.linalg.solve(S_k, self.innovation))
 
     def chi_nis(self, chi_meas) -> float:
-        """NIS (2 dof) of a fresh frame's chi against the prediction, without side effects."""
-        innov = np.asarray(chi_meas, float) - self.x_hat[0:2]
-        S = self.P[0:2, 0:2] + self.R0[0:2, 0:2]
-        return float(innov @ np.linalg.solve(S, innov))
+        """NIS (2 dof) of a fresh frame's chi (2,) against the prediction, without side effects.
+
+        ``e^T (P_chi + R0_chi)^-1 e`` with ``e = chi_meas - chi_hat`` (:func:`nis_2x2`);
+        raises ``numpy.linalg.LinAlgError`` when that 2x2 matrix is singular.
+        """
+        th_hat, r_hat = self.x_hat[CHI].tolist()
+        (p00, p01), (p10, p11) = self.P[CHI, CHI].tolist()
+        (r00, r01), (r10, r11) = self.R0[CHI, CHI].tolist()
+        th, r = np.asarray(chi_meas, float).tolist()
+        return nis_2x2(th - th_hat, r - r_hat, p00 + r00, p01 + r01, p10 + r10, p11 + r11)
 
     def gate(self, chi_meas) -> bool:
         """True if a fresh frame's chi passes the innovation gate (NIS on chi, 2 dof).
@@ -389,35 +476,102 @@ class ESKF:
         return False
 
     def step(self, ts: float, y, u, psi, eta=None, z=None, fresh: bool = True) -> np.ndarray:
-        """One filter step with the measurement ``y = [chi; v]`` (5,) at this instant.
+        """One filter step (Eq. 14-15, with Eq. 17's ``R_k``) with the measurement ``y = [chi; v]`` at this instant.
 
-        ``J`` comes from the frame's points ``eta`` (4,) and depths ``z`` (2,)
-        when given, else from the estimated ``chi`` on the feature rows at
-        depths ``z``. ``fresh`` selects ``R0`` (a detected feature) or ``R1``
-        (a predicted one), Eq. (17). Returns the predicted estimate for the next
-        step (10,); the filtered estimate at this instant is kept in ``x_filt``
-        (covariance ``P_filt``).
+        Parameters
+        ----------
+        ts : float
+            Step, s (> 0).
+        y : array_like (5,)
+            ``[chi; v_W]``: the feature (rad, normalized) and the velocity, m/s.
+        u : array_like (4,)
+            ``[wx, wy, wz, c]``: body rates (rad/s) and collective thrust (N).
+        psi : array_like (3,)
+            ``(phi, beta, alpha)``, rad.
+        eta : array_like (4,), optional
+            The frame's points ``(x1, y1, x2, y2)`` (normalized) to write ``J``
+            at; without them ``J`` is written at the estimated ``chi`` on the
+            feature rows (``theta`` clipped to ``[THETA_MARGIN, pi - THETA_MARGIN]``).
+        z : array_like (2,)
+            Depths of the two points, m (> 0); needed.
+        fresh : bool
+            ``R0`` (a detected feature) or ``R1`` (a predicted one), Eq. (17).
+
+        Returns
+        -------
+        ndarray (10,)
+            The predicted estimate for the next step (also :attr:`x_hat`); the
+            filtered estimate at this instant is kept in :attr:`x_filt`
+            (covariance :attr:`P_filt`).
         """
         if z is None:
             raise ValueError("z (depths of the two feature points, m) is needed to build J")
         if eta is None:
-            chi_for_J = self.x_hat[0:2].copy()
-            chi_for_J[0] = min(max(chi_for_J[0], 1e-3), math.pi - 1e-3)
-            e1, e2 = points_from_chi(chi_for_J, *self.rows_y)
-            eta = np.concatenate([e1, e2])
-        J = model.image_jacobian(eta, z, psi, self.camera)
-        A, B, c = model.eskf_matrices(J, psi, self.mass, ts)
-        R = self.R0 if fresh else self.R1
-        y = np.asarray(y, float)
-        self.innovation = y - C_BAR @ self.x_hat
-        S = C_BAR @ self.P @ C_BAR.T + R
-        self.nis = float(self.innovation @ np.linalg.solve(S, self.innovation))
-        # The filtered estimate at this instant (the predictor form below returns the
-        # estimate one step ahead): x + P' C^T (C P' C^T + R)^-1 (y - C x), P' = (1 + alpha) P.
-        Pi = (1.0 + self.alpha) * self.P
-        G = np.linalg.solve(C_BAR @ Pi @ C_BAR.T + R, C_BAR @ Pi).T
-        self.x_filt = self.x_hat + G @ self.innovation
-        self.P_filt = Pi - G @ C_BAR @ Pi
-        self.x_hat, self.P, self.K = _eskf_step(self.x_hat, self.P, y, np.asarray(u, float), A, B, c, R,
-                                               self.Q1, self.Q2, self.alpha, self.params.variant)
+            eta = self._points_of_estimate()
+        if not (type(ts) is float and 0.0 < ts < math.inf):
+            ts = check.positive("", "ts", ts, unit="s", what="a finite sampling time")
+        self._discretize(self._jacobian(eta, z, psi), psi, ts)
+        self._update(y, u, bool(fresh))
         return self.x_hat
+
+    def _points_of_estimate(self) -> list:
+        """``eta = (x1, y1, x2, y2)`` of the estimated line ``chi`` on the feature rows (``theta`` clipped, :data:`THETA_MARGIN`)."""
+        theta, r = self.x_hat[CHI].tolist()
+        theta = min(max(theta, THETA_MARGIN), math.pi - THETA_MARGIN)
+        if not math.isfinite(theta + r):
+            points_from_chi((theta, r), *self.rows_y)     # raises, naming the estimate
+        return gen.points_from_chi(theta, r, *self.rows_y, xp=FLOATS)
+
+    def _discretize(self, J, psi, ts: float) -> None:
+        """``A_bar`` (10, 10), ``B_bar`` (10, 4), ``c_bar`` (10,) of Eq. (14) into the work arrays.
+
+        ``J`` (2, 6), ``psi = (phi, beta, alpha)`` (rad), ``ts`` (s).
+        ``A_bar = [[I + ts A_s, ts I], [0, I]]``, ``B_bar = [ts B_s; 0]``,
+        ``c_bar = [ts G g_z; 0]`` (:func:`vs_lib.derivation.symbolic.eskf_discretization`)
+        where ``A_s``, ``B_s`` of Eq. (12)-(13) are zero but for ``J`` in the
+        ``chi`` rows and the thrust direction ``R_WB e3 / m`` in the ``v`` rows:
+        only those entries are written, and the ones of ``ts`` when it changes
+        (with the block of ``A_bar`` that ``W`` shares, see :meth:`_init_work_arrays`).
+        The same numbers as :func:`vs_lib.model.eskf_matrices` (``tests/test_eskf_fast.py``).
+        """
+        if ts != self._ts:
+            np.fill_diagonal(self._At_ts, ts)
+            self._WT_D[...] = self._At_D
+            self._c_bar[S.VZ] = -GRAVITY * ts
+            self._ts = ts
+        J_ts = J * ts
+        self._At_v_chi[...] = J_ts[:, S.NU_V].T
+        self._Bt_omega_chi[...] = J_ts[:, S.NU_OMEGA].T
+        k = ts / self.mass
+        self._Bt_thrust[...] = [k * row[BODY_Z] for row in gen.rotation_wb(*as_floats(psi, 3), xp=FLOATS)]
+
+    def _update(self, y, u, fresh: bool) -> None:
+        """Eq. (15) from ``x_hat``, ``P`` and the work arrays' ``A_bar``, ``B_bar``, ``c_bar``.
+
+        With ``C = [I5 0]``, ``alpha`` and ``R = R_k``, one solve gives
+        ``L = P C^T (C P C^T + R / (1 + alpha))^-1`` (10, 5), the gain of the
+        inflated prior ``(1 + alpha) P``. Then the filtered estimate
+        ``x_filt = x_hat + L e`` (``e = y - C x_hat``; ``P_filt = (1 + alpha) (P - L C P)``),
+        the predictor gain ``K = -A L`` and ``x_hat+ = A x_filt + B u + c``
+        (= ``A x_hat + B u + c - K e`` of :func:`eskf_step`), and the Joseph form
+        ``P+ = (1 + alpha) (A + K C) P (A + K C)^T + K R K^T + q1 + Q2``,
+        symmetrized, as ``M + M^T`` with ``M = W Pi W^T`` (:meth:`_init_work_arrays`).
+        ``P_filt``, ``K`` and the NIS are worked out only when read.
+        """
+        x, P, At, WT = self.x_hat, self.P, self._A_bar_T, self._W_T
+        Pi = self._Pi[fresh]
+        e = np.subtract(y, x[Y])                                            # innovation (5,)
+        S_k = np.add(P[Y, Y], self._R_inflated[fresh], out=self._S_k)      # C P C^T + R / (1 + alpha)
+        Lt = np.linalg.solve(S_k, P[:, Y].T)                                # L^T (5, 10)
+        x_filt = np.add(x, np.dot(e, Lt, out=self._Le), out=self._xu1_x)
+        self._xu1_u[...] = u
+        AL_T = np.dot(Lt, At, out=self._WT_AL)                             # (A L)^T = -K^T
+        np.subtract(self._At_Y, AL_T, out=self._WT_Y)                       # (A + K C)^T
+        np.multiply(P, self._half_inflate, out=self._Pi_P[fresh])
+        M = np.dot(WT.T, np.dot(Pi, WT, out=self._PiW), out=self._M)
+        self.innovation = e
+        self.x_filt = x_filt.copy()
+        self.x_hat = np.dot(self._xu1, self._E)                            # A x_filt + B u + c
+        self.P = M + M.T
+        self._filt_of, self._P_filt, self._K = (P, Lt), None, None
+        self._nis_of = (P, self.R0 if fresh else self.R1)

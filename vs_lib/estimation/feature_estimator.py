@@ -36,7 +36,7 @@ import math
 
 import numpy as np
 
-from vs_lib.estimation.eskf import ESKF, ESKFParams, FeaturePredictor
+from vs_lib.estimation.eskf import CHI, D, ESKF, V, ESKFParams, FeaturePredictor
 from vs_lib.estimation.health import HealthParams, filter_problem, pseudo_measurement_nis, width_consistent
 from vs_lib.model.unified import GRAVITY
 
@@ -139,7 +139,7 @@ class FeatureEstimator:
             self._rejects_in_row = 0
             self._last = img
             self.eskf.reset(img.chi, v_meas)
-            self.predictor.correct(img.chi, np.r_[img.eta1, img.eta2], img.z, psi)
+            self.predictor.correct(img.chi, np.concatenate((img.eta1, img.eta2)), img.z, psi)
             self._t_filter = t
             self.n_fresh += 1
             return self._estimate(t, True)
@@ -150,7 +150,7 @@ class FeatureEstimator:
                 self._last = img
                 self._rejects_in_row = 0
                 self.n_fresh += 1
-                self.predictor.correct(img.chi, np.r_[img.eta1, img.eta2], img.z, psi)
+                self.predictor.correct(img.chi, np.concatenate((img.eta1, img.eta2)), img.z, psi)
             else:
                 self.n_rejected += 1
                 self._rejects_in_row += 1
@@ -162,7 +162,7 @@ class FeatureEstimator:
         try:
             self._step_filter(t, fresh, v_meas, omega, u, psi)
             problem = filter_problem(self.eskf.x_hat, self.eskf.P, self.health)
-            if problem is None and not np.all(np.isfinite(self.eskf.x_filt)):
+            if problem is None and not all(map(math.isfinite, self.eskf.x_filt.tolist())):
                 problem = "non-finite filtered estimate"
         except (ArithmeticError, np.linalg.LinAlgError) as exc:
             problem = f"filter step failed: {type(exc).__name__}: {exc}"
@@ -192,27 +192,28 @@ class FeatureEstimator:
         last = self._last
         if self.mode == "eskf-pre":
             if fresh:
-                y = np.r_[last.chi, v_meas]
-                self.eskf.step(self._dt, y, u, psi, eta=np.r_[last.eta1, last.eta2], z=last.z, fresh=True)
+                y = np.concatenate((last.chi, v_meas))
+                self.eskf.step(self._dt, y, u, psi, eta=np.concatenate((last.eta1, last.eta2)), z=last.z,
+                               fresh=True)
             else:
-                chi_p = self.predictor.predict(self._dt, np.r_[v_meas, omega])
+                chi_p = self.predictor.predict(self._dt, np.concatenate((v_meas, omega)))
                 ek = self.eskf
-                nis = pseudo_measurement_nis(chi_p, ek.x_hat[0:2], ek.P[0:2, 0:2], ek.R1[0:2, 0:2])
+                nis = pseudo_measurement_nis(chi_p, ek.x_hat[CHI], ek.P[CHI, CHI], ek.R1[CHI, CHI])
                 if not nis <= self.health.pseudo_gate_chi2:   # no information: zero innovation on chi
                     self.n_pseudo_rejected += 1
-                    chi_p = ek.x_hat[0:2].copy()
-                self.eskf.step(self._dt, np.r_[chi_p, v_meas], u, psi, z=last.z, fresh=False)
+                    chi_p = ek.x_hat[CHI].copy()
+                self.eskf.step(self._dt, np.concatenate((chi_p, v_meas)), u, psi, z=last.z, fresh=False)
         elif fresh:  # "eskf": only on fresh frames, over the time since the previous step
             ts = max(t - self._t_filter, 1e-6)
-            self.eskf.step(ts, np.r_[last.chi, v_meas], u, psi, eta=np.r_[last.eta1, last.eta2],
-                           z=last.z, fresh=True)
+            self.eskf.step(ts, np.concatenate((last.chi, v_meas)), u, psi,
+                           eta=np.concatenate((last.eta1, last.eta2)), z=last.z, fresh=True)
             self._t_filter = t
 
     def _estimate(self, t, fresh, chi=None, v=None) -> Estimate:
         last = self._last
         if chi is None:   # the filtered estimate at this instant (not the one-step prediction)
-            xf = self.eskf.x_filt
-            chi, v, d = xf[0:2].copy(), xf[2:5].copy(), xf[5:10].copy()
+            xf = self.eskf.x_filt.copy()      # one copy, three views of it: the filter's array stays its own
+            chi, v, d = xf[CHI], xf[V], xf[D]
         else:
             chi, v, d = np.array(chi, float), np.array(v, float), np.zeros(5)
         return Estimate(chi=chi, v=v, d_hat=d, z=np.array(last.z), rho=last.rho, rho_f=last.rho_f, fresh=fresh,

@@ -25,6 +25,8 @@ import math
 import numpy as np
 
 from vs_lib import validation as check
+from vs_lib.estimation.eskf import D, V, nis_2x2
+from vs_lib.model import state as S
 
 #: chi-square quantile of 2 degrees of freedom at 1 - 1e-9: a pseudo-measurement beyond it is no measurement.
 GATE_CHI2_2DOF_1E9 = -2.0 * math.log(1e-9)
@@ -95,25 +97,31 @@ def filter_problem(x, P, params: HealthParams) -> str | None:
     str or None
         E.g. ``"non-finite estimate"``, ``"covariance trace 3.2e+05 > 1e+03"``.
     """
-    if not np.all(np.isfinite(x)):
+    xs = np.asarray(x, dtype=float).tolist()      # the checks on x are on ten Python floats
+    if not all(map(math.isfinite, xs)):
         return "non-finite estimate"
-    if not np.all(np.isfinite(P)):
+    P = np.asarray(P, dtype=float)
+    if not np.isfinite(P).all():
         return "non-finite covariance"
-    diag = np.diag(P)
-    if np.any(diag <= 0.0):
-        return f"covariance diagonal not positive (min {diag.min():.3g})"
-    tr = float(diag.sum())
+    diag = P.diagonal().tolist()
+    d_min = min(diag)
+    if d_min <= 0.0:
+        return f"covariance diagonal not positive (min {d_min:.3g})"
+    tr = sum(diag)
     if tr > params.max_trace_P:
         return f"covariance trace {tr:.3g} > {params.max_trace_P:g}"
-    asym = float(np.max(np.abs(P - P.T))) / float(np.max(np.abs(P)))
-    if asym > params.max_asymmetry:
-        return f"covariance not symmetric (relative asymmetry {asym:.3g} > {params.max_asymmetry:g})"
-    if abs(x[1]) > params.max_abs_r:
-        return f"|r| estimate {abs(x[1]):.3g} > {params.max_abs_r:g}"
-    speed = float(np.linalg.norm(x[2:5]))
+    if P.tobytes() != P.T.tobytes():     # not symmetric to the last bit (the filter's own P is): how far off?
+        asym = float(np.abs(P - P.T).max()) / float(np.abs(P).max())
+        if asym > params.max_asymmetry:
+            return f"covariance not symmetric (relative asymmetry {asym:.3g} > {params.max_asymmetry:g})"
+    r = abs(xs[S.R])
+    if r > params.max_abs_r:
+        return f"|r| estimate {r:.3g} > {params.max_abs_r:g}"
+    vx, vy, vz = xs[V]
+    speed = math.sqrt(vx * vx + vy * vy + vz * vz)
     if speed > params.max_speed:
         return f"speed estimate {speed:.3g} m/s > {params.max_speed:g} m/s"
-    d = float(np.max(np.abs(x[5:10])))
+    d = max(map(abs, xs[D]))
     if d > params.max_abs_d:
         return f"|d_hat| {d:.3g} > {params.max_abs_d:g}"
     return None
@@ -137,13 +145,16 @@ def pseudo_measurement_nis(chi_pred, chi_prior, P_chi, R_chi) -> float:
 
     ``P_chi`` (2, 2) is the prior's covariance and ``R_chi`` (2, 2) the
     pseudo-measurement's (``R1`` on chi, Eq. 17); ``inf`` when the innovation
-    is not finite or its covariance singular.
+    is not finite or its covariance singular (:func:`vs_lib.estimation.eskf.nis_2x2`).
     """
-    innov = np.asarray(chi_pred, float) - np.asarray(chi_prior, float)
-    if not np.all(np.isfinite(innov)):
+    p0, p1 = np.asarray(chi_pred, dtype=float).tolist()
+    q0, q1 = np.asarray(chi_prior, dtype=float).tolist()
+    e0, e1 = p0 - q0, p1 - q1
+    if not (math.isfinite(e0) and math.isfinite(e1)):
         return math.inf
-    S = np.asarray(P_chi, float) + np.asarray(R_chi, float)
+    (a00, a01), (a10, a11) = np.asarray(P_chi, dtype=float).tolist()
+    (b00, b01), (b10, b11) = np.asarray(R_chi, dtype=float).tolist()
     try:
-        return float(innov @ np.linalg.solve(S, innov))
+        return nis_2x2(e0, e1, a00 + b00, a01 + b01, a10 + b10, a11 + b11)
     except np.linalg.LinAlgError:
         return math.inf
