@@ -1,10 +1,13 @@
-"""Whole-mission simulation speed: the ground-truth controller on the paper's default track.
+"""Whole-mission simulation speed: each controller on the paper's default track, as real-time factors.
 
-Runs ``sim.run(scenarios.paper_sim(), "truth")`` several times and prints the
-median wall time and real-time factor (simulated seconds per wall second), with
-and without the paper's wind. The plant alone is measured by ``plant_speed.py``.
+Flies ``sim.run(scenarios.paper_sim(t_max=...), controller, seed)`` for each
+controller, several seeds each, and prints the median wall time and the
+real-time factor (simulated seconds per wall second), with and without the
+paper's wind. The first mission of an MPC builds (and on a new machine
+compiles, see vs_lib.controllers.compile_cache) its OCP; it is flown once
+before the timed runs. The plant alone is measured by ``plant_speed.py``.
 
-    python benchmarks/sim_speed.py [--repeats 5] [--t-max 60]
+    python benchmarks/sim_speed.py [--repeats 3] [--t-max 20] [--controllers ibvs,eskf-pre-vmpc] [--no-wind]
 """
 
 from __future__ import annotations
@@ -16,25 +19,32 @@ import time
 from vs_lib import sim
 from vs_lib.sim import scenarios
 
+CONTROLLERS = ("truth", "ibvs", "ibvs-mpc", "eskf-vmpc", "eskf-pre-vmpc")
+
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--t-max", type=float, default=60.0, help="simulated seconds per run")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--t-max", type=float, default=20.0, help="simulated seconds per run")
+    ap.add_argument("--controllers", default=",".join(CONTROLLERS), help="comma-separated controller names")
+    ap.add_argument("--no-wind", action="store_true", help="only the runs without wind")
     ns = ap.parse_args()
-    for wind in (False, True):
+    if ns.repeats < 1 or ns.t_max <= 0:
+        ap.error(f"--repeats must be >= 1 and --t-max > 0, got {ns.repeats} and {ns.t_max}")
+    names = [c.strip() for c in ns.controllers.split(",") if c.strip()]
+    for wind in ((False,) if ns.no_wind else (False, True)):
         sc = scenarios.paper_sim(wind=wind, t_max=ns.t_max)
-        walls, sims = [], []
-        for seed in range(ns.repeats):
-            t0 = time.perf_counter()
-            res = sim.run(sc, "truth", seed=seed)
-            walls.append(time.perf_counter() - t0)
-            sims.append(res.metrics["sim_time_s"])
-        med = statistics.median(walls)
-        print(f"{sc.name:22s} physics {sc.physics_hz:.0f} Hz, ticks {sc.state_sensor.rate_hz:.0f} Hz, "
-              f"camera {sc.camera_sensor.rate_hz:.0f} Hz: median wall {med:.2f} s for "
-              f"{statistics.median(sims):.1f} s simulated -> {statistics.median(sims) / med:.1f}x real time "
-              f"(runs: {', '.join(f'{w:.2f}' for w in walls)})")
+        for name in names:
+            sim.run(scenarios.paper_sim(wind=wind, t_max=0.5), name, seed=0)      # builds (compiles) first
+            walls, sims = [], []
+            for seed in range(ns.repeats):
+                t0 = time.perf_counter()
+                res = sim.run(sc, name, seed=seed)
+                walls.append(time.perf_counter() - t0)
+                sims.append(res.metrics["sim_time_s"])
+            wall, simulated = statistics.median(walls), statistics.median(sims)
+            print(f"{name:14s} wind={str(wind):5s}  median wall {wall:6.2f} s for {simulated:5.1f} s simulated: "
+                  f"{simulated / wall:6.1f}x real time", flush=True)
 
 
 if __name__ == "__main__":

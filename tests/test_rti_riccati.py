@@ -161,3 +161,15 @@ def test_a_non_finite_parameter_is_a_failed_solve_not_an_error(sc):
     assert ok.success and not st.success and math.isnan(st.cost)
     assert np.all(np.isfinite(u))                            # the stored plan is kept
     assert np.all(np.isnan(ocp.stage_costs))
+
+
+def test_without_a_compiler_the_default_warns_once_and_uses_the_virtual_machine(sc, monkeypatch):
+    from vs_lib.controllers import ocp as ocp_module
+    monkeypatch.setattr(ocp_module, "find_compiler", lambda: None)
+    monkeypatch.setattr(ocp_module, "_WARNED_NO_COMPILER", [])
+    with pytest.warns(RuntimeWarning, match="no C compiler"):
+        o = build_vmpc_ocp(VMPCParams(ocp=OcpOptions(N=7)), sc)
+    assert o.qp_data_backend == "casadi-vm"
+    x0 = np.array([math.pi / 2, 0.1, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    _, st = o.solve(x0, P_CRUISE)
+    assert st.success

@@ -44,6 +44,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import warnings
 from typing import NamedTuple
 
 import casadi as ca
@@ -193,7 +194,6 @@ class _OcpFunctions:
     F: ca.Function            # (x, u, par) -> x_next
     r: ca.Function            # (x, u, par) -> stage residual
     rN: ca.Function           # (x, par) -> terminal residual
-    cost: ca.Function         # (w, par) -> 1/2 ||R||^2
     backend: str              # "casadi-vm", "compiled", "cached" or "fallback: ..."
     stage_costs: ca.Function  # (w, par) -> 1/2 ||r_k||^2 (N+1,), the terminal last
     rti: ca.Function | None = None            # riccati: (w, x_init, par, mu, u_lb, u_ub) -> RTI_OUTPUTS
@@ -201,6 +201,17 @@ class _OcpFunctions:
     qp: ca.Function | None = None
     qp_fallback: ca.Function | None = None
     nlp: ca.Function | None = None
+
+
+_WARNED_NO_COMPILER = []
+
+
+def _warn_no_compiler() -> None:
+    """Warn once per process that the RTI runs on CasADi's virtual machine for want of a C compiler."""
+    if not _WARNED_NO_COMPILER:
+        _WARNED_NO_COMPILER.append(True)
+        warnings.warn("vs_lib.controllers.ocp: no C compiler on the PATH (set CC): the MPCs' real-time "
+                      "iterations run on CasADi's virtual machine, about 6 times slower", RuntimeWarning, stacklevel=3)
 
 
 #: Functions built so far in this process, by structure (see :class:`LeastSquaresOcp` ``structure_key``).
@@ -226,7 +237,7 @@ def _build_functions(dynamics, stage_residual, terminal_residual, nx, nu, n_p, n
     # constraints are the N shooting gaps alone (the structure hpipm expects).
     G = ca.vertcat(*[F(X[k], U[k], par) - X[k + 1] for k in range(N)])
     cost = 0.5 * ca.dot(R, R)
-    fun = _OcpFunctions(F=F, r=r, rN=rN, cost=ca.Function("cost", [w, par], [cost]), backend="casadi-vm",
+    fun = _OcpFunctions(F=F, r=r, rN=rN, backend="casadi-vm",
                         stage_costs=ca.Function("stage_costs", [w, par], [ca.vertcat(*[0.5 * ca.sumsqr(e)
                                                                                       for e in res])]))
     if options.solver == "ipopt":
@@ -238,6 +249,8 @@ def _build_functions(dynamics, stage_residual, terminal_residual, nx, nu, n_p, n
                       "warm_start_init_point": "yes", "mu_init": 1e-3}})
         return fun
     compile_ = options.compiles
+    if options.compile_qp is None and not compile_:
+        _warn_no_compiler()
     if options.qp_solver == "riccati":
         rti, stage_costs = build_rti_functions(f, r, rN, nx, nu, N, n_par, h_index=n_par - 1)
         fun.rti, fun.stage_costs = rti, stage_costs
