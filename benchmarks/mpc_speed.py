@@ -19,18 +19,24 @@ Rows (``--solvers``, default all):
 
     python benchmarks/mpc_speed.py [--t-max 20] [--repeats 1] [--solvers riccati,ipopt]
 
-Measured on the 2-core machine (medians of one run each, the machine shared with
-other work, so compare ratios within a run; ``--t-max 20``):
+Measured on the 2-core machine in December 2026 (``--t-max 10``, one run; 986 solves each;
+the machine's converged IPOPT at 68.6 ms is about three times what a quiet 2-core
+machine gives, so read the ratios):
 
-==================  ==========  =========  ===================  ================
-path                median      p95        bounds active        RMSE r vs IPOPT
-==================  ==========  =========  ===================  ================
-riccati (C)         see README  see README see README           +0.06 %
-riccati (VM)        ~14 ms                                      same as riccati
-hpipm (VM, before)  ~5.8 ms     ~15 ms     fails; qrqp ~30 ms    same as riccati
-qrqp (VM)           ~30 ms                                      same as riccati
-IPOPT (converged)   ~75 ms                                      reference
-==================  ==========  =========  ===================  ================
+===============================  ==========  ==========  =====================  ===============
+path                             median      p95         hard start (bounds)    RMSE r vs IPOPT
+===============================  ==========  ==========  =====================  ===============
+riccati (compiled, the default)  0.269 ms    0.366 ms    3.89 ms                +0.06 %
+riccati-vm                       1.822 ms    2.197 ms    6.03 ms                +0.06 %
+hpipm (VM, the old default)      4.029 ms    6.198 ms    37.7 ms                +0.06 %
+ipopt (converged)                68.575 ms   81.087 ms   --                     reference
+===============================  ==========  ==========  =====================  ===============
+
+Other candidates measured on this QP before choosing (one update, replayed, this machine):
+hpipm ``speed_abs`` 0.24 ms and ``robust`` 0.30 ms with a fresh buffer per call (CasADi
+3.8.2 returns stale solutions through a reused buffer), but hpipm's stopping test fails
+with many active bounds (it stops at 100 iterations); the condensed box QP with DAQP 0.50 ms
+(its solve 56 µs); FATROP through ``casadi.conic`` fails, through ``nlpsol`` 0.74-0.88 ms.
 """
 
 from __future__ import annotations

@@ -166,7 +166,7 @@ def test_a_non_finite_parameter_is_a_failed_solve_not_an_error(sc):
 def test_without_a_compiler_the_default_warns_once_and_uses_the_virtual_machine(sc, monkeypatch):
     from vs_lib.controllers import ocp as ocp_module
     monkeypatch.setattr(ocp_module, "find_compiler", lambda: None)
-    monkeypatch.setattr(ocp_module, "_WARNED_NO_COMPILER", [])
+    monkeypatch.setattr(compile_cache, "_WARNED_NO_COMPILER", [])
     with pytest.warns(RuntimeWarning, match="no C compiler"):
         o = build_vmpc_ocp(VMPCParams(ocp=OcpOptions(N=7)), sc)
     assert o.qp_data_backend == "casadi-vm"

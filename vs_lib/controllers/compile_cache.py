@@ -40,6 +40,17 @@ def find_compiler() -> str | None:
     return None
 
 
+_WARNED_NO_COMPILER = []
+
+
+def warn_no_compiler_once() -> None:
+    """Warn once per process that the MPCs' real-time iterations run on CasADi's virtual machine (no C compiler)."""
+    if not _WARNED_NO_COMPILER:
+        _WARNED_NO_COMPILER.append(True)
+        warnings.warn("vs_lib.controllers.compile_cache: no C compiler on the PATH (set CC): the MPCs' real-time "
+                      "iterations run on CasADi's virtual machine, about 6 times slower", RuntimeWarning, stacklevel=3)
+
+
 def _source(fun: ca.Function) -> str:
     cg = ca.CodeGenerator(f"{fun.name()}.c", {"with_header": False, "casadi_real": "double"})
     cg.add(fun)

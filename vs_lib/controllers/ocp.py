@@ -44,14 +44,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-import warnings
 from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
 
 from vs_lib import validation as check
-from vs_lib.controllers.compile_cache import compiled, find_compiler
+from vs_lib.controllers.compile_cache import compiled, find_compiler, warn_no_compiler_once
 from vs_lib.controllers.integrators import rk4
 from vs_lib.controllers.qp_riccati import (
     BLOCKS,
@@ -203,17 +202,6 @@ class _OcpFunctions:
     nlp: ca.Function | None = None
 
 
-_WARNED_NO_COMPILER = []
-
-
-def _warn_no_compiler() -> None:
-    """Warn once per process that the RTI runs on CasADi's virtual machine for want of a C compiler."""
-    if not _WARNED_NO_COMPILER:
-        _WARNED_NO_COMPILER.append(True)
-        warnings.warn("vs_lib.controllers.ocp: no C compiler on the PATH (set CC): the MPCs' real-time "
-                      "iterations run on CasADi's virtual machine, about 6 times slower", RuntimeWarning, stacklevel=3)
-
-
 #: Functions built so far in this process, by structure (see :class:`LeastSquaresOcp` ``structure_key``).
 _BUILT: dict = {}
 
@@ -250,7 +238,7 @@ def _build_functions(dynamics, stage_residual, terminal_residual, nx, nu, n_p, n
         return fun
     compile_ = options.compiles
     if options.compile_qp is None and not compile_:
-        _warn_no_compiler()
+        warn_no_compiler_once()
     if options.qp_solver == "riccati":
         rti, stage_costs = build_rti_functions(f, r, rN, nx, nu, N, n_par, h_index=n_par - 1)
         fun.rti, fun.stage_costs = rti, stage_costs
