@@ -10,7 +10,6 @@ draws a later run into the same figure.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -24,9 +23,7 @@ from vs_lib.plots.prediction import MidlineView
 from vs_lib.plots.vmpc import InputsPlot, SolveTimesPlot, has_solve_times
 from vs_lib.plots.world import plot_track_top
 from vs_lib.widgets.base import mission_rows
-
-if TYPE_CHECKING:   # annotations only: the configuration lives in the studio, which imports this module
-    from vs_lib.widgets.studio import StudioConfig
+from vs_lib.widgets.studio_config import StudioConfig
 
 
 def mission_figure(config: StudioConfig, result, t_view: float | None = None) -> Figure:
