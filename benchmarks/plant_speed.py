@@ -52,6 +52,7 @@ above that.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import pathlib
@@ -190,27 +191,19 @@ def _flight_points(pipe: Pipeline, n: int) -> list:
     return list(pipe.point_at(s_path) + up + np.random.default_rng(0).normal(0.0, 0.05, (n, 3)))
 
 
-def bench_world(n: int) -> float:
-    """Seconds per tick of ``nearest(p, s_hint)`` and ``collision(p)`` along a flight over the paper track."""
+def bench_world(n: int, hinted: bool = False) -> float:
+    """Seconds per tick of ``nearest(p, s_hint)`` and ``collision(p)`` along a flight over the paper track
+    (``hinted``: ``collision(p, s_hint=s)`` with the ``s`` that ``nearest`` returned)."""
     pipe = Pipeline.paper_sim_track()
     points = _flight_points(pipe, n)
     s_hint = 1.0
     t0 = time.perf_counter()
     for p in points:
         s_hint = pipe.nearest(p, s_hint)[0]
-        pipe.collision(p)
-    return (time.perf_counter() - t0) / n
-
-
-def bench_world_hinted(n: int) -> float:
-    """As :func:`bench_world`, with ``collision(p, s_hint=s)`` (the ``s`` that ``nearest`` returned)."""
-    pipe = Pipeline.paper_sim_track()
-    points = _flight_points(pipe, n)
-    s_hint = 1.0
-    t0 = time.perf_counter()
-    for p in points:
-        s_hint = pipe.nearest(p, s_hint)[0]
-        pipe.collision(p, s_hint=s_hint)
+        if hinted:
+            pipe.collision(p, s_hint=s_hint)
+        else:
+            pipe.collision(p)
     return (time.perf_counter() - t0) / n
 
 
@@ -239,7 +232,7 @@ def bench_physics_tick(n: int) -> float:
 COMPONENTS = {"step": bench_step, "tick state": bench_tick_state, "state_floats": bench_state_floats,
               "autopilot": bench_autopilot,
               **{f"wind {name}": (lambda n, name=name: bench_wind(name, n)) for name in WIND_MODELS},
-              "nearest+collision": bench_world, "... collision hinted": bench_world_hinted,
+              "nearest+collision": bench_world, "... collision hinted": functools.partial(bench_world, hinted=True),
               "physics tick": bench_physics_tick}
 
 

@@ -283,12 +283,7 @@ def draw_pipeline_view(camera, p_WB, R_WB, pipeline, rows, ax=None, n_rows=48, m
 
 def _finish_image_axes(ax, W, H, title, legend_y: float, legend_ncol: int):
     """Pixel axes like an image (origin top left, v down, equal aspect), legend below, title."""
-    margin = 0.02 * W
-    ax.set_xlim(-margin, W + margin)
-    ax.set_ylim(H + margin, -margin)  # v down, like an image
-    ax.set_aspect("equal")
-    ax.set_xlabel("u (px)")
-    ax.set_ylabel("v (px)")
+    style.image_axes(ax, W, H)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, legend_y), ncol=legend_ncol, fontsize=8, frameon=False)
     if title is not None:
         ax.set_title(title)

@@ -240,12 +240,7 @@ class MidlineView:
         self.midlines = {}
         self.text = None
         self._legend_keys = None
-        margin = 0.02 * W
-        ax.set_xlim(-margin, W + margin)
-        ax.set_ylim(H + margin, -margin)      # v down, like an image
-        ax.set_aspect("equal")
-        ax.set_xlabel("u (px)")
-        ax.set_ylabel("v (px)")
+        style.image_axes(ax, W, H)
         # The legend hangs below the x label, at a distance in points (not a fraction of the Axes,
         # which runs into the label on a small Axes).
         self._below_xlabel = offset_copy(ax.transAxes, fig=ax.get_figure(root=True), y=-_xlabel_depth(),

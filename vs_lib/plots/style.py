@@ -277,3 +277,24 @@ def new_axes(figsize, nrows: int = 1, ncols: int = 1, sharex=False, sharey=False
     fig = Figure(figsize=(width, height), layout=layout)
     kw = None if projection is None else {"projection": projection}
     return fig.subplots(int(nrows), int(ncols), sharex=sharex, sharey=sharey, squeeze=True, subplot_kw=kw)
+
+
+#: Margin around the image in the pixel axes of :func:`image_axes`, as a fraction of its width.
+IMAGE_MARGIN = 0.02
+
+
+def image_axes(ax, W: float, H: float) -> None:
+    """Pixel axes like an image: origin top left, ``v`` down, equal aspect, ``u``/``v`` labels (px).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    W, H : float
+        Image width and height, px.
+    """
+    margin = IMAGE_MARGIN * W
+    ax.set_xlim(-margin, W + margin)
+    ax.set_ylim(H + margin, -margin)      # v down, like an image
+    ax.set_aspect("equal")
+    ax.set_xlabel("u (px)")
+    ax.set_ylabel("v (px)")
