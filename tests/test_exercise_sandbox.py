@@ -21,6 +21,7 @@ import pytest
 
 from vs_lib.model import features
 from vs_lib.teaching import exercises as ex
+from vs_lib.teaching import instructor
 from vs_lib.teaching import nb01_camera, sandbox
 
 needs_fork = pytest.mark.skipif(not sandbox.available(), reason="no fork on this platform: checks run in-process")
@@ -144,7 +145,7 @@ def test_the_reference_is_computed_before_the_answer_runs_even_in_process(monkey
 @needs_fork
 def test_an_answer_that_mutates_its_inputs_does_not_change_what_it_is_compared_with():
     def mutating(J, e, gain, W, nu_cruise):
-        out = ex.get("ibvs-law").reference()(J, e, gain, W, nu_cruise)
+        out = instructor.reference("ibvs-law")(J, e, gain, W, nu_cruise)
         W[:] = 0.0                          # W is shared between the samples
         return out
     assert ex.check("ibvs-law", mutating, time_limit=3).passed
@@ -202,7 +203,7 @@ def test_an_exercises_own_time_limit_applies(monkeypatch):
         while True:
             pass
     monkeypatch.setitem(ex.REGISTRY, "sandbox-slow", ex.Exercise(
-        "sandbox-slow", "01_camera_and_line_feature", "test", "never finishes", "wait", slow_check, lambda: 1,
+        "sandbox-slow", "01_camera_and_line_feature", "test", "never finishes", "wait", slow_check,
         time_limit=1.0))
     fb = ex.check("sandbox-slow", 1)
     assert fb.status == ex.FAILED and "time limit of 1 s" in fb.message, fb

@@ -16,14 +16,14 @@ from vs_lib import model
 from vs_lib.estimation.eskf import C_BAR
 from vs_lib.model import state as S
 from vs_lib.teaching import exercises as ex
+from vs_lib.teaching import instructor
 from vs_lib.teaching import nb02_model, nb04_ibvs, nb05_eskf, nb07_vmpc
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def _lf(eta1, eta2):
-    from vs_lib.model.features import line_feature
-    return line_feature(eta1, eta2)
+def _lf(eta1, eta2):           # wrong answers are built on the reference, not on the library (which is forbidden)
+    return instructor.reference("line-feature")(eta1, eta2)
 
 
 # (exercise, wrong answer, fragments the feedback must contain)
@@ -33,16 +33,16 @@ WRONG = [
     ("line-feature", lambda a, b: _lf(a, b) * [1.0, -1.0], ["entry 2", "r with the wrong sign"]),
     ("depth-from-width", lambda rho, D, fu: D / rho, ["got", "expected", "focal length left out"]),
     ("depth-from-width", lambda rho, D, fu: fu * 1000 * D / rho, ["millimetres"]),
-    ("chi-jacobian", lambda eta: nb02_model._jac_ref(eta).T, ["shape (4, 2)", "transpose"]),
-    ("chi-jacobian", lambda eta: -nb02_model._jac_ref(eta), ["row 1, column 1", "opposite sign"]),
+    ("chi-jacobian", lambda eta: instructor.reference("chi-jacobian")(eta).T, ["shape (4, 2)", "transpose"]),
+    ("chi-jacobian", lambda eta: -instructor.reference("chi-jacobian")(eta), ["row 1, column 1", "opposite sign"]),
     ("twist-map", lambda psi, cam: model.twist_map_T_paper(psi, cam), ["row 1, column 4", "printed in the paper"]),
-    ("twist-map", lambda psi, cam: model.twist_map_T(psi, cam).T, ["row", "column"]),
+    ("twist-map", lambda psi, cam: instructor.reference("twist-map")(psi, cam).T, ["row", "column"]),
     ("camera-twist", lambda psi, nu, cam: model.twist_map_T(psi, cam) @ nu, ["entry", "T nu instead of T^-1 nu"]),
-    ("camera-twist", lambda psi, nu, cam: ex.REGISTRY["camera-twist"].reference()(psi, nu, cam) * 2, ["entry 1"]),
+    ("camera-twist", lambda psi, nu, cam: instructor.reference("camera-twist")(psi, nu, cam) * 2, ["entry 1"]),
     ("ibvs-law", lambda J, e, g, W, n: -np.linalg.pinv(J) @ (g @ e) + (np.eye(6) - np.linalg.pinv(J) @ J) @ n,
      ["entry", "unweighted pseudo-inverse"]),
-    ("ibvs-law", lambda J, e, g, W, n: nb04_ibvs._ibvs_ref(J, -e, g, W, n), ["+ instead of -"]),
-    ("ibvs-law", lambda J, e, g, W, n: nb04_ibvs._ibvs_ref(J, e, g, W, 0 * n), ["null-space"]),
+    ("ibvs-law", lambda J, e, g, W, n: instructor.reference("ibvs-law")(J, -e, g, W, n), ["+ instead of -"]),
+    ("ibvs-law", lambda J, e, g, W, n: instructor.reference("ibvs-law")(J, e, g, W, 0 * n), ["null-space"]),
     ("ibvs-gain", (0.1, 0.1), ["settled", "too low"]),
     ("ibvs-gain", (2.0, 2.0), ["too high"]),
     ("ibvs-gain", (-1.0, 1.0), ["IBVSParams refused it", "gain"]),
@@ -88,8 +88,12 @@ def test_there_are_enough_exercises_on_every_topic():
 
 @pytest.mark.parametrize("key", list(ex.REGISTRY))
 def test_reference_solution_passes(key):
-    fb = ex.check(key, ex.get(key).reference())
+    ref = instructor.reference(key)
+    fb = ex.check(key, ref)
+    if fb.status == ex.RECORDED:                 # a choice: the public check records it, the autograder grades it
+        fb = ex.grade(key, ref, ref)
     assert fb.passed, fb
+    assert ex.grade(key, ref, ref).passed        # and on the autograder's own (hidden) inputs
 
 
 @pytest.mark.parametrize("key,wrong,fragments", WRONG, ids=[f"{w[0]}-{i}" for i, w in enumerate(WRONG)])
@@ -112,7 +116,7 @@ def test_placeholders_are_not_attempted_and_crashes_are_failures():
     def todo(*args):
         raise NotImplementedError("your code here")
     for key, e in ex.REGISTRY.items():
-        if callable(e.reference()):           # a function to write: the placeholder raises NotImplementedError
+        if callable(instructor.reference(key)):   # a function to write: the placeholder raises NotImplementedError
             assert ex.check(key, todo).status == ex.NOT_ATTEMPTED
         else:                                 # a value to choose: a function is simply wrong
             assert ex.check(key, todo).status == ex.FAILED
@@ -160,3 +164,79 @@ def test_student_notebooks_hold_placeholders_for_every_exercise():
         statuses = json.loads(line[len("RESULT "):])
         assert set(statuses) == set(ex.REGISTRY)
         assert all(v == expected for v in statuses.values()), (mode, statuses)
+
+
+def test_every_exercise_declares_points_a_kind_and_resolvable_forbidden_names():
+    for key, e in ex.REGISTRY.items():
+        assert e.points > 0 and e.kind in ex.KINDS, key
+        ex.forbidden_code(e)                     # raises ValueError on a name that does not resolve
+    with pytest.raises(ValueError, match="points must be"):
+        ex.Exercise("x", "01_camera_and_line_feature", "t", "s", "h", lambda a: "", points=0)
+    with pytest.raises(ValueError, match="kind must be one of"):
+        ex.Exercise("x", "01_camera_and_line_feature", "t", "s", "h", lambda a: "", kind="essay")
+
+
+def test_an_answer_that_calls_the_librarys_own_implementation_is_rejected_saying_so():
+    from vs_lib.estimation import eskf
+
+    def gain_from_the_library(A, P, R, alpha):
+        z = np.zeros(A.shape[0])
+        return eskf.eskf_step(z, P, np.zeros(R.shape[0]), np.zeros(4), A, np.zeros((A.shape[0], 4)), z, R,
+                              np.zeros_like(P), np.zeros_like(P), alpha)[2]
+    for fb in (ex.check("kalman-gain", gain_from_the_library), ex.grade("kalman-gain", gain_from_the_library)):
+        assert fb.status == ex.FAILED
+        assert "calls vs_lib.estimation.eskf.eskf_step" in fb.message and "Write it yourself" in fb.message
+    fb = ex.check("line-feature", lambda a, b: __import__("vs_lib.model.features").model.features.line_feature(a, b))
+    assert fb.status == ex.FAILED and "vs_lib.model.features.line_feature" in fb.message
+    # the same computation written out passes: it is the call that is refused, not the numbers
+    assert ex.check("kalman-gain", instructor.reference("kalman-gain")).passed
+
+
+def test_the_autograder_draws_other_inputs_than_the_public_check():
+    public = ex._rng("kalman-gain").normal(size=3)
+    with ex.hidden_inputs():
+        hidden = ex._rng("kalman-gain").normal(size=3)
+    assert not np.allclose(public, hidden)
+    assert np.allclose(public, ex._rng("kalman-gain").normal(size=3))
+    # an answer that only replays the public inputs' expected outputs passes the public check, not the grade
+    samples = [args for args in nb05_eskf._eskf_samples(ex._rng("kalman-gain"))]
+    table = {args[3]: instructor.reference("kalman-gain")(*args) for args in samples}
+    replay = lambda A, P, R, alpha: table[alpha]  # noqa: E731
+    assert ex.check("kalman-gain", replay).passed
+    assert ex.grade("kalman-gain", replay).status == ex.FAILED
+
+
+def test_instructor_mode_without_the_material_says_where_it_looked(monkeypatch, tmp_path):
+    monkeypatch.setenv(instructor.INSTRUCTOR_DIR_ENV, str(tmp_path))
+    monkeypatch.setenv(ex.INSTRUCTOR_ENV, "1")
+    with pytest.raises(instructor.InstructorMaterialMissing, match=str(tmp_path)):
+        ex.answer("terrain-gains", None)
+    monkeypatch.delenv(ex.INSTRUCTOR_ENV)
+    assert ex.answer("terrain-gains", (1.0, 2.0)) == (1.0, 2.0)
+
+
+def _sources(folder):
+    return {os.path.join(d, f): open(os.path.join(d, f)).read()
+            for d, _, fs in os.walk(folder) for f in fs if f.endswith(".py")}
+
+
+def _squeeze(text):
+    return "".join(text.split())
+
+
+def _solution_statements():
+    """``(key, whole function, [its statements])`` of every reference that is a function, whitespace removed."""
+    import ast
+    import inspect
+    import textwrap
+    for key, ref in instructor.solutions().items():
+        if callable(ref):
+            fn = ast.parse(textwrap.dedent(inspect.getsource(ref))).body[0]
+            yield key, _squeeze(ast.unparse(fn)), [_squeeze(ast.unparse(st)) for st in fn.body]
+
+
+def test_the_installed_package_holds_no_reference_solution():
+    """No reference solution (instructor/solutions) is in vs_lib's source as a whole function."""
+    everything = _squeeze("".join(_sources(os.path.join(ROOT, "vs_lib")).values()))
+    for key, whole, _ in _solution_statements():
+        assert whole not in everything, key

@@ -71,14 +71,18 @@ def main(argv=None) -> int:
     if ns.command == "exercises":
         # lazy: each subcommand imports only what it runs, so `python -m vs_lib --help` answers at once
         from vs_lib.teaching import exercises
+        # lazy: with the exercises, for the same reason
+        from vs_lib.teaching.instructor import InstructorMaterialMissing
         if ns.list:
+            print(f"{'exercise':24s} {'notebook':30s} {'kind':7s} {'points':>6s}  statement")
             for k, e in exercises.REGISTRY.items():
-                print(f"{k:20s} {e.notebook:30s} {e.topic}: {e.statement}")
+                print(f"{k:24s} {e.notebook:30s} {e.kind:7s} {e.points:6g}  {e.statement}")
+            print(f"{len(exercises.REGISTRY)} exercises, {sum(e.points for e in exercises.REGISTRY.values()):g} points")
             return 0
         try:
             results = exercises.instructor_check(ns.keys or None)
-        except ValueError as exc:
-            print(exc, file=sys.stderr)
+        except (ValueError, InstructorMaterialMissing) as exc:
+            print(f"vs_lib exercises: {exc}", file=sys.stderr)
             return 2
         for fb in results:
             print(fb)

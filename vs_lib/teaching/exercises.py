@@ -59,18 +59,26 @@ limit on the machine at hand.
 
 from __future__ import annotations
 
+import ast
+import contextlib
 import copy
 import dataclasses
+import importlib
+import inspect
+import math
 import os
+import sys
+import textwrap
 import warnings
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from vs_lib.teaching import instructor as _instructor
 from vs_lib.teaching import sandbox as _sandbox
 
-NOT_ATTEMPTED, PASSED, FAILED = "not attempted", "passed", "failed"
+NOT_ATTEMPTED, PASSED, FAILED, RECORDED = "not attempted", "passed", "failed", "recorded"
 
 #: Environment variable that turns on instructor mode.
 INSTRUCTOR_ENV = "VS_INSTRUCTOR"
@@ -111,6 +119,12 @@ class _NotAttempted(Exception):
     pass
 
 
+#: The kinds of exercise: a function to write, a choice of gains or weights to tune against a specification, a
+#: derivation step checked symbolically, a prediction made before running (checked against the simulated answer),
+#: and a conceptual multiple choice (checked against the instructor's key, which only the autograder holds).
+KINDS = ("write", "tune", "derive", "predict", "choice")
+
+
 @dataclasses.dataclass(frozen=True)
 class Exercise:
     """One exercise.
@@ -122,13 +136,26 @@ class Exercise:
         The notebook that holds it.
     topic : str
     statement : str
-        What to do, in a sentence or two.
+        What to do, in a sentence or two (without the formula to be written: that goes in the hint).
     hint : str
     check : callable
         ``check(answer) -> str``: the success message; raises :class:`Wrong`
-        with the feedback when the answer is wrong.
-    reference : callable
-        ``reference() -> answer``: a solution that passes.
+        with the feedback when the answer is wrong. This is the public check a
+        student runs; the autograder runs it again with other random inputs
+        (:func:`hidden_inputs`).
+    points : float
+        Points in the gradebook (> 0).
+    kind : str
+        One of :data:`KINDS`.
+    forbidden : tuple of str
+        Dotted names of the library functions that implement what the answer
+        must compute (``"vs_lib.estimation.eskf.eskf_step"``): an answer that
+        calls one of them is rejected, with a message that says so.
+    grade : callable or None
+        ``grade(answer, key) -> str`` for a ``choice``: compares with the
+        instructor's key, which only the autograder has; raises :class:`Wrong`.
+        The public ``check`` of a choice validates the answer's form and says
+        that it was recorded.
     time_limit : float or None
         Seconds the check may take in the sandbox; None for :data:`DEFAULT_TIME_LIMIT`.
     """
@@ -139,8 +166,19 @@ class Exercise:
     statement: str
     hint: str
     check: Callable[[Any], str]
-    reference: Callable[[], Any]
+    points: float = 1.0
+    kind: str = "write"
+    forbidden: tuple[str, ...] = ()
+    grade: Callable[[Any, Any], str] | None = None
     time_limit: float | None = None
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ValueError(f"exercise {self.key!r}: kind must be one of {KINDS}, got {self.kind!r}")
+        if not (isinstance(self.points, (int, float)) and math.isfinite(self.points) and self.points > 0):
+            raise ValueError(f"exercise {self.key!r}: points must be a finite number > 0, got {self.points!r}")
+        if (self.kind == "choice") != (self.grade is not None):
+            raise ValueError(f"exercise {self.key!r}: a 'choice' needs a grade function, and only a choice has one")
 
 
 class Wrong(Exception):
@@ -171,8 +209,15 @@ def instructor_mode() -> bool:
 
 
 def answer(key: str, student):
-    """The student's answer, or in instructor mode the reference solution of exercise ``key``."""
-    return get(key).reference() if instructor_mode() else student
+    """The student's answer, or in instructor mode the reference solution of exercise ``key``.
+
+    Raises
+    ------
+    vs_lib.teaching.instructor.InstructorMaterialMissing
+        In instructor mode where the instructor's material is not present (a student install or release).
+    """
+    get(key)
+    return _instructor.reference(key) if instructor_mode() else student
 
 
 def _describe(exc: BaseException) -> str:
@@ -186,7 +231,8 @@ def _describe(exc: BaseException) -> str:
 def _run_check(ex: Exercise, student, memory_limit: int | None = None) -> Feedback:
     """Run ``ex.check`` on ``student`` here, in this process; never raises for anything the answer raises."""
     try:
-        msg = ex.check(student)
+        with _forbidding(ex):
+            msg = ex.check(student)
     except (_NotAttempted, NotImplementedError):
         return Feedback(ex.key, NOT_ATTEMPTED, f"your function still raises NotImplementedError. {ex.statement}")
     except Wrong as w:
@@ -203,7 +249,7 @@ def _run_check(ex: Exercise, student, memory_limit: int | None = None) -> Feedba
         text = _describe(exc)
         return Feedback(ex.key, FAILED, f"your answer raised {type(exc).__name__}{': ' + text if text else ''} "
                         f"(which would have stopped the notebook). Hint: {ex.hint}")
-    return Feedback(ex.key, PASSED, msg)
+    return Feedback(ex.key, RECORDED if ex.kind == "choice" else PASSED, msg)
 
 
 _NOTED: set = set()
@@ -304,20 +350,153 @@ def session_feedback() -> list[Feedback]:
 def instructor_check(keys=None, **limits) -> list[Feedback]:
     """Check every (or the given) exercise's reference solution; all must pass.
 
-    The references are built here (trusted code) and checked through the same sandbox as a student's answer
-    (``limits`` as for :func:`check`), so a pass also proves that the check finishes within its time limit.
+    The references come from the instructor's material (:mod:`vs_lib.teaching.instructor`) and are checked
+    through the same sandbox as a student's answer (``limits`` as for :func:`check`), so a pass also proves
+    that the check finishes within its time limit. A choice is checked and then graded against its key.
+
+    Raises
+    ------
+    vs_lib.teaching.instructor.InstructorMaterialMissing
+        Where the instructor's material is not present.
     """
-    return [check(k, get(k).reference(), **limits) for k in (keys or list(REGISTRY))]
+    out = []
+    for k in (keys or list(REGISTRY)):
+        ref = _instructor.reference(k)
+        fb = check(k, ref, **limits)
+        if fb.status == RECORDED:
+            fb = grade(k, ref, ref, **limits)
+        out.append(fb)
+    return out
+
+
+def grade(key: str, student, solution=None, **limits) -> Feedback:
+    """The autograder's verdict on one answer: the check on the hidden inputs, or a choice against its key.
+
+    Parameters
+    ----------
+    key : str
+    student : object
+        The answer, as for :func:`check`.
+    solution : object or None
+        The instructor's key of a ``choice`` (the autograder's test file holds it); ignored otherwise.
+    limits
+        ``time_limit``, ``memory_limit`` and ``sandbox``, as for :func:`check`.
+
+    Returns
+    -------
+    Feedback
+        Passed or failed (never "recorded"); a placeholder is "not attempted".
+    """
+    ex = get(key)
+    if ex.kind != "choice":
+        with hidden_inputs():
+            return check(key, student, **limits)
+    fb = check(key, student, **limits)
+    if fb.status != RECORDED:
+        return fb
+    if solution is None:
+        raise ValueError(f"grading the choice {key!r} needs the instructor's key (solution=...)")
+    try:                       # trusted code only: the form of the answer was checked in the sandbox above
+        return Feedback(key, PASSED, ex.grade(student, solution))
+    except Wrong as w:
+        return Feedback(key, FAILED, f"{w} Hint: {ex.hint}")
 
 
 # --------------------------------------------------------------- check helpers
+#: The code objects an answer must not run, while a check of an exercise with ``forbidden`` names is active.
+_FORBIDDEN: dict = {}
+
+
+def _resolve(dotted: str):
+    """The function a dotted name (``module.function`` or ``module.Class.method``) names."""
+    parts = dotted.split(".")
+    for i in range(len(parts) - 1, 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        for attr in parts[i:]:
+            obj = getattr(obj, attr)
+        return obj
+    raise ImportError(f"no module in {dotted!r}")
+
+
+def forbidden_code(ex: Exercise) -> dict:
+    """``{code object: dotted name}`` of the functions ``ex.forbidden`` names.
+
+    Raises
+    ------
+    ValueError
+        If a name does not resolve to a Python function (a typo in the registration).
+    """
+    out = {}
+    for name in ex.forbidden:
+        try:
+            fn = _resolve(name)
+        except (ImportError, AttributeError) as exc:
+            raise ValueError(f"exercise {ex.key!r}: forbidden name {name!r} does not resolve ({exc})") from None
+        code = getattr(getattr(fn, "__func__", fn), "__code__", None)
+        if code is None:
+            raise ValueError(f"exercise {ex.key!r}: forbidden name {name!r} is not a Python function")
+        out[code] = name
+    return out
+
+
+@contextlib.contextmanager
+def _forbidding(ex: Exercise):
+    """While a check of ``ex`` runs, :func:`_call` watches the student's function for the forbidden names."""
+    global _FORBIDDEN
+    saved, _FORBIDDEN = _FORBIDDEN, forbidden_code(ex) if ex.forbidden else {}
+    try:
+        yield
+    finally:
+        _FORBIDDEN = saved
+
+
 def _call(fn, *args):
+    """Call the student's ``fn``; a placeholder is "not attempted", a call of a forbidden function is Wrong.
+
+    The forbidden functions are watched with a profile hook (``sys.setprofile``) that only records the first
+    one entered; the check's own reference values are computed before, outside the hook (:func:`_compare`).
+    """
     if not callable(fn):
         raise Wrong(f"expected a function, got {type(fn).__name__}.")
+    watched, hit = _FORBIDDEN, []
+
+    def hook(frame, event, _arg):
+        if event == "call" and not hit and frame.f_code in watched:
+            hit.append(watched[frame.f_code])
+    previous = sys.getprofile()
+    if watched:
+        sys.setprofile(hook)
     try:
-        return fn(*args)
+        out = fn(*args)
     except NotImplementedError:
         raise _NotAttempted() from None
+    finally:
+        if watched:
+            sys.setprofile(previous)
+    if hit:
+        raise Wrong(f"your answer calls {hit[0]}, the library's own implementation of what this exercise asks you "
+                    f"to write. Write it yourself (using the library for the other pieces is fine).")
+    if out is None and getattr(fn, "__code__", None) is not None and _returns_nothing(fn):
+        raise _NotAttempted()
+    return out
+
+
+def _returns_nothing(fn) -> bool:
+    """True for a function whose body is still the placeholder ``...`` (the prompt of an otter release)."""
+    try:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(fn)))
+    except (OSError, TypeError, SyntaxError):
+        return False
+    node = tree.body[0] if tree.body else None
+    if not isinstance(node, ast.FunctionDef):
+        return False
+    body = [b for b in node.body if not (isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant)
+                                         and isinstance(b.value.value, str))]
+    return (len(body) == 1 and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
+            and body[0].value.value is Ellipsis)
 
 
 def _fmt_args(names, args) -> str:
@@ -392,7 +571,25 @@ def _build(cls, **fields):
         raise Wrong(f"{cls.__name__} refused it: {exc}.") from None
 
 
+#: Added to an exercise's seed while :func:`hidden_inputs` is active: the autograder's inputs differ from the
+#: public check's, so an answer that only reproduces the public check's values does not pass.
+_HIDDEN_SALT = 0
+HIDDEN_SALT = 7_919
+
+
+@contextlib.contextmanager
+def hidden_inputs():
+    """Within this block every check draws the autograder's random inputs instead of the public ones."""
+    global _HIDDEN_SALT
+    saved, _HIDDEN_SALT = _HIDDEN_SALT, HIDDEN_SALT
+    try:
+        yield
+    finally:
+        _HIDDEN_SALT = saved
+
+
 def _rng(key: str) -> np.random.Generator:
-    """The seeded generator of an exercise's random inputs (the same points on every run)."""
-    return np.random.default_rng(sum(map(ord, key)))
+    """The seeded generator of an exercise's random inputs (the same points on every run; other points for the
+    autograder, :func:`hidden_inputs`)."""
+    return np.random.default_rng(sum(map(ord, key)) + _HIDDEN_SALT)
 

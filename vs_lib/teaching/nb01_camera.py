@@ -39,15 +39,6 @@ def _check_line_feature(fn):
     return _compare(fn, _line_feature_ref, samples, ("eta1", "eta2"), mistakes=mistakes)
 
 
-def _ref_line_feature():
-    def line_feature(eta1, eta2):
-        x1, y1 = eta1
-        x2, y2 = eta2
-        theta = math.pi / 2 + math.atan((x2 - x1) / (y2 - y1))
-        r = x1 * math.sin(theta) + y1 * math.cos(theta)
-        return np.array([theta, r])
-    return line_feature
-
 
 register(Exercise(
     "line-feature", "01_camera_and_line_feature", "line feature",
@@ -55,7 +46,7 @@ register(Exercise(
     "coordinates, on different rows), theta = pi/2 + atan((x2 - x1)/(y2 - y1)) and r = x sin(theta) + y cos(theta) "
     "(Eq. 5).",
     "theta is in radians and equals pi/2 for an upright line; r is the signed distance of the line from the image centre.",
-    _check_line_feature, _ref_line_feature))
+    _check_line_feature, points=2, forbidden=("vs_lib.model.features.line_feature",)))
 
 
 def _depth_ref(rho, D, fu):
@@ -77,4 +68,4 @@ register(Exercise(
     "Write depth(rho, D, fu) -> z: the depth (m) of a midline point from the pipe's apparent width rho (px), "
     "its diameter D (m) and the focal length fu (px) (Eq. 6).",
     "similar triangles: a width D at depth z appears fu D / z pixels wide.",
-    _check_depth, lambda: (lambda rho, D, fu: fu * D / rho)))
+    _check_depth, points=1, forbidden=("vs_lib.model.features.depth_from_width",)))

@@ -18,7 +18,7 @@ from vs_lib.model.camera import Camera
 from vs_lib.model.features import line_feature_jacobian
 from vs_lib.model.geometry import rotation_wb, skew
 from vs_lib.teaching.exercises import Exercise, _compare, _rng, register
-from vs_lib.teaching.nb01_camera import _eta_samples, _ref_line_feature
+from vs_lib.teaching.nb01_camera import _eta_samples
 
 
 def _camera():
@@ -36,25 +36,14 @@ def _check_chi_jacobian(fn):
     return _compare(fn, _jac_ref, samples, ("eta",), mistakes=mistakes)
 
 
-def _ref_chi_jacobian():
-    def jac(eta, h=1e-6):
-        eta = np.asarray(eta, float)
-        f = lambda e: _ref_line_feature()(e[:2], e[2:])  # noqa: E731
-        J = np.zeros((2, 4))
-        for j in range(4):
-            d = np.zeros(4)
-            d[j] = h
-            J[:, j] = (f(eta + d) - f(eta - d)) / (2 * h)
-        return J
-    return jac
-
 
 register(Exercise(
     "chi-jacobian", "02_symbolic_model", "line feature",
     "Write J_chi_eta(eta) -> (2, 4): the Jacobian of (theta, r) with respect to eta = (x1, y1, x2, y2) "
     "(Eq. 7), by hand, with SymPy, or by central differences of your line_feature.",
     "rows are (theta, r), columns (x1, y1, x2, y2); differentiate theta first, then r = x1 sin(theta) + y1 cos(theta).",
-    _check_chi_jacobian, _ref_chi_jacobian))
+    _check_chi_jacobian, points=2,
+    forbidden=("vs_lib.model.features.line_feature_jacobian",)))
 
 
 def _psi_samples(rng, n=5):
@@ -70,23 +59,15 @@ def _check_twist_map(fn):
     return _compare(fn, lambda psi, c: model.twist_map_T(psi, c), samples, ("psi", "camera"), mistakes=mistakes)
 
 
-def _ref_twist_map():
-
-    def T(psi, camera):
-        R_WB = rotation_wb(psi)
-        R_BC, t_BC = np.asarray(camera.R_BC), np.asarray(camera.t_BC)
-        top = np.hstack([R_WB @ R_BC, R_WB @ skew(t_BC) @ R_BC])
-        bottom = np.hstack([np.zeros((3, 3)), R_BC])
-        return np.vstack([top, bottom])
-    return T
-
 
 register(Exercise(
     "twist-map", "02_symbolic_model", "twist map",
     "Write T(psi, camera) -> (6, 6) with nu = T [v_c; omega_c], nu = [v_W; omega_B] (Eq. 9), from the camera "
     "centre p_C = p_B + R_WB t_BC.",
     "differentiate p_C: v_W = v_B + R_WB (omega_B x t_BC); then write v_B, omega_B through the camera's twist.",
-    _check_twist_map, _ref_twist_map))
+    _check_twist_map, points=2,
+    forbidden=("vs_lib.model.unified.twist_map_T", "vs_lib.model._generated.twist_map_T",
+               "vs_lib.model.unified.camera_twist_from_nu", "vs_lib.model._generated.camera_twist_from_nu")))
 
 
 def _check_camera_twist(fn):
@@ -102,15 +83,11 @@ def _check_camera_twist(fn):
     return _compare(fn, ref, samples, ("psi", "nu", "camera"), mistakes=mistakes)
 
 
-def _ref_camera_twist():
-    def twist(psi, nu, camera):
-        return np.linalg.solve(_ref_twist_map()(psi, camera), nu)
-    return twist
-
 
 register(Exercise(
     "camera-twist", "02_symbolic_model", "twist map",
     "Write camera_twist(psi, nu, camera) -> (6,): the camera's twist [v_c; omega_c] in the camera frame for the "
     "vehicle's nu = [v_W; omega_B] (the inverse of Eq. 9).",
     "invert T, or rotate: omega_c = R_BC^T omega_B and v_c = R_BC^T (R_WB^T v_W + omega_B x t_BC).",
-    _check_camera_twist, _ref_camera_twist))
+    _check_camera_twist, points=2,
+    forbidden=("vs_lib.model.unified.camera_twist_from_nu", "vs_lib.model._generated.camera_twist_from_nu")))

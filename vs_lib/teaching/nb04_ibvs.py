@@ -36,20 +36,13 @@ def _check_ibvs_law(fn):
     return _compare(fn, _ibvs_ref, samples, ("J", "e", "gain", "W", "nu_cruise"), mistakes=mistakes)
 
 
-def _ref_ibvs_law():
-    def law(J, e, gain, W, nu_cruise):
-        Wi = np.linalg.inv(W)
-        Jp = Wi @ J.T @ np.linalg.inv(J @ Wi @ J.T)
-        return -Jp @ gain @ e + (np.eye(6) - Jp @ J) @ nu_cruise
-    return law
-
 
 register(Exercise(
     "ibvs-law", "04_ibvs_and_ibvs_mpc", "IBVS",
     "Write ibvs(J, e, gain, W, nu_cruise) -> (6,): the IBVS twist -J_W^+ Lambda e + (I - J_W^+ J) nu_cruise with the "
     "weighted pseudo-inverse J_W^+ = W^-1 J^T (J W^-1 J^T)^-1.",
     "the error term drives e to zero exponentially; the null-space term adds the cruise without disturbing chi.",
-    _check_ibvs_law, _ref_ibvs_law))
+    _check_ibvs_law, points=2, forbidden=("vs_lib.controllers.ibvs.ibvs_twist",)))
 
 
 def _settling_time(log, band):
@@ -89,4 +82,4 @@ register(Exercise(
     f"into |r| < {IBVS_GAIN_SPEC['band']} within {IBVS_GAIN_SPEC['settle_s']} s and |r| never exceeds "
     f"{IBVS_GAIN_SPEC['max_r']}.",
     "a first-order loop with rate lambda settles to 2 % in about 4/lambda seconds; the autopilot adds lag.",
-    _check_ibvs_gain, lambda: (1.0, 1.0)))
+    _check_ibvs_gain, points=3, kind="tune"))

@@ -50,7 +50,9 @@ register(Exercise(
     "Write gain(A, P, R, alpha) -> K (10, 5): the ESKF's predictor-form gain "
     "K = -A P C^T (C P C^T + R / (1 + alpha))^-1 with C = [I5 0] (Eq. 15).",
     "C = vs_lib.estimation.eskf.C_BAR picks the measured part [chi; v] of the state; mind the sign and the 1 + alpha.",
-    _check_kalman_gain, lambda: _gain_ref))
+    _check_kalman_gain, points=2,
+    forbidden=("vs_lib.estimation.eskf.eskf_step", "vs_lib.estimation.eskf._eskf_step",
+               "vs_lib.estimation.eskf.filtered_estimate", "vs_lib.estimation.eskf._filtered_estimate")))
 
 
 def _cov_ref(A, P, R, alpha):
@@ -86,4 +88,5 @@ register(Exercise(
     "Write cov_update(A, P, R, alpha) -> P_next (10, 10): the ESKF's covariance bound "
     "(1 + alpha)(A + K C) P (A + K C)^T + K R K^T with the gain K of the previous exercise (Q1 = Q2 = 0 here).",
     "this is the Joseph form: it stays symmetric positive definite whatever the gain.",
-    _check_covariance, lambda: _cov_ref))
+    _check_covariance, points=2,
+    forbidden=("vs_lib.estimation.eskf.eskf_step", "vs_lib.estimation.eskf._eskf_step")))

@@ -33,7 +33,8 @@ register(Exercise(
     "Write predict(chi_p, J, nu, ts) -> chi_p_next (2,): one step of the feature prediction between frames "
     "(Eq. 16) with the image Jacobian J (2, 6) held from the last frame and nu = [v_W; omega_B].",
     "Euler integration of chi_dot = J nu over one tick of ts seconds.",
-    _check_prediction, lambda: _pred_ref))
+    _check_prediction, points=1,
+    forbidden=("vs_lib.estimation.eskf.FeaturePredictor.predict",)))
 
 
 def _rk_ref(fresh, R0, R1):
@@ -56,4 +57,4 @@ register(Exercise(
     "Write R_k(fresh, R0, R1) -> (5, 5): the measurement-noise covariance of Eq. (17): the small R0 when a fresh "
     "frame was measured, the larger R1 when chi is a prediction (diagonals given as vectors).",
     "a predicted feature is less trustworthy than a measured one.",
-    _check_rk, lambda: _rk_ref))
+    _check_rk, points=1))

@@ -75,7 +75,8 @@ register(Exercise(
     "||x_o - x_od||^2_Phi + ||omega||^2_Psi + psi_c ((c - m g)/(m g))^2 with x_o = [theta; r; v_h; v_z], "
     "v_h = cos(alpha) v_x + sin(alpha) v_y and x_od = [pi/2; 0; p[7]; p[8]] (use vs_lib.model.state for the indices).",
     "Phi and Psi are diagonal (given as tuples); the thrust term is our addition (vs_lib.controllers.vmpc).",
-    _check_stage_cost, lambda: _stage_ref))
+    _check_stage_cost, points=2,
+    forbidden=("vs_lib.controllers.vmpc_cost.vmpc_residuals",)))
 
 
 PHI_WIND_SPEC = {"rmse_r": 0.016, "rmse_theta": 0.005, "from_s": 4.0}
@@ -103,4 +104,4 @@ register(Exercise(
     f"the RMSE of r after {PHI_WIND_SPEC['from_s']} s is at most {PHI_WIND_SPEC['rmse_r']} and that of theta at "
     f"most {PHI_WIND_SPEC['rmse_theta']} rad.",
     "the wind pushes sideways: r needs a weight large enough to be held against it (Table III).",
-    _check_phi_wind, lambda: (0.2, 1.0), time_limit=FLIGHT_TIME_LIMIT))
+    _check_phi_wind, points=3, kind="tune", time_limit=FLIGHT_TIME_LIMIT))

@@ -41,7 +41,8 @@ register(Exercise(
     "the clipping: a first term that restores the width rho to rho_d and a second that anticipates a slope from "
     "rho_f - rho.",
     "too close (rho > rho_d) must climb (v_zd > 0); a pipe that widens ahead (rho_f > rho) rises ahead.",
-    _check_terrain_law, lambda: _vzd_ref))
+    _check_terrain_law, points=2,
+    forbidden=("vs_lib.controllers.terrain_law.vertical_velocity_reference",)))
 
 
 TERRAIN_SPEC = {"band": 0.03}
@@ -68,4 +69,4 @@ register(Exercise(
     f"Choose (k1, k2) of Eq. (24) so that ESKF-PRE-VMPC flies from the end of the level segment up the 8 deg slope "
     f"with the apparent width rho within {100 * TERRAIN_SPEC['band']:g} % of rho_d = 300 px all the way.",
     "k1 corrects a width error after it appears; k2 climbs before it appears. Try each alone first.",
-    _check_terrain_gains, lambda: (400.0, 1.5), time_limit=FLIGHT_TIME_LIMIT))
+    _check_terrain_gains, points=3, kind="tune", time_limit=FLIGHT_TIME_LIMIT))
