@@ -19,6 +19,8 @@ from vs_lib.teaching import exercises as ex
 from vs_lib.teaching import instructor
 from vs_lib.teaching import nb02_model, nb04_ibvs, nb05_eskf, nb07_vmpc
 
+from exercise_cases_b import WRONG_B  # noqa: E402
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -33,12 +35,6 @@ WRONG = [
     ("line-feature", lambda a, b: _lf(a, b) * [1.0, -1.0], ["entry 2", "r with the wrong sign"]),
     ("depth-from-width", lambda rho, D, fu: D / rho, ["got", "expected", "focal length left out"]),
     ("depth-from-width", lambda rho, D, fu: fu * 1000 * D / rho, ["millimetres"]),
-    ("chi-jacobian", lambda eta: instructor.reference("chi-jacobian")(eta).T, ["shape (4, 2)", "transpose"]),
-    ("chi-jacobian", lambda eta: -instructor.reference("chi-jacobian")(eta), ["row 1, column 1", "opposite sign"]),
-    ("twist-map", lambda psi, cam: model.twist_map_T_paper(psi, cam), ["row 1, column 4", "printed in the paper"]),
-    ("twist-map", lambda psi, cam: instructor.reference("twist-map")(psi, cam).T, ["row", "column"]),
-    ("camera-twist", lambda psi, nu, cam: model.twist_map_T(psi, cam) @ nu, ["entry", "T nu instead of T^-1 nu"]),
-    ("camera-twist", lambda psi, nu, cam: instructor.reference("camera-twist")(psi, nu, cam) * 2, ["entry 1"]),
     ("ibvs-law", lambda J, e, g, W, n: -np.linalg.pinv(J) @ (g @ e) + (np.eye(6) - np.linalg.pinv(J) @ J) @ n,
      ["entry", "unweighted pseudo-inverse"]),
     ("ibvs-law", lambda J, e, g, W, n: instructor.reference("ibvs-law")(J, -e, g, W, n), ["+ instead of -"]),
@@ -54,10 +50,6 @@ WRONG = [
      ["row 1, column 1"]),
     ("covariance-update", lambda A, P, R, a: (1 + a) * (A + nb05_eskf._gain_ref(A, P, R, a) @ C_BAR) @ P
      @ (A + nb05_eskf._gain_ref(A, P, R, a) @ C_BAR).T, ["K R K^T term left out"]),
-    ("prediction-step", lambda c, J, n, t: np.asarray(c) + t * (J @ np.r_[n[3:], n[:3]]), ["nu ordered [omega; v]"]),
-    ("prediction-step", lambda c, J, n, t: np.asarray(c) + J @ n, ["step T_s left out"]),
-    ("measurement-noise", lambda f, R0, R1: np.diag(R1 if f else R0), ["R0 and R1 swapped"]),
-    ("measurement-noise", lambda f, R0, R1: np.asarray(R0 if f else R1), ["shape (5,)"]),
     ("vmpc-stage-cost", lambda x, u, p, phi, psi, pc, m: nb07_vmpc._stage_ref(np.r_[x[:S.ALPHA], 0.0, x[S.ALPHA + 1:]],
                                                                             u, p, phi, psi, pc, m),
      ["the value", "heading alpha ignored"]),
@@ -71,7 +63,9 @@ WRONG = [
      ["speed v_hd left out"]),
     ("terrain-gains", (0.0, 0.0), ["strayed", "spec 3 %"]),
     ("terrain-gains", (400.0, 0.0), ["strayed"]),
+
 ]
+WRONG += WRONG_B                 # notebooks 02, 03, 06 and 09: tests/exercise_cases_b.py
 
 
 def test_there_are_enough_exercises_on_every_topic():
