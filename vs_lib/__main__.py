@@ -1,4 +1,4 @@
-"""Command line: ``python -m vs_lib check``, ``reproduce``, ``faults`` and ``exercises``."""
+"""Command line: ``python -m vs_lib check``, ``reproduce``, ``faults``, ``exercises``, ``assign`` and ``grade``."""
 
 from __future__ import annotations
 
@@ -67,7 +67,33 @@ def main(argv=None) -> int:
                                      "VS_INSTRUCTOR=1 puts into the notebooks) and list the exercises.")
     exs.add_argument("keys", nargs="*", help="exercises to check (default: all)")
     exs.add_argument("--list", action="store_true", help="only list the exercises and their statements")
+    asg = sub.add_parser("assign", help="write the student release and the autograder (otter-grader)",
+                         description="From the notebooks and the instructor's solutions, write OUT/student/ (the "
+                                     "notebooks to hand out: placeholders and public checks) and OUT/autograder/ "
+                                     "(the notebooks with the solutions, otter test files with the hidden tests "
+                                     "and the points, assignment.json).")
+    asg.add_argument("out", help="folder to write student/ and autograder/ into (replaced if present)")
+    asg.add_argument("--notebooks", nargs="+", default=None,
+                     help="notebook names such as 05_eskf (default: every notebook with exercises)")
+    grd = sub.add_parser("grade", help="grade a folder of submitted notebooks into a CSV",
+                         description="Grade SUBMISSIONS (one folder per student, or one notebook per student): "
+                                     "every notebook runs in its own process with a time limit, each exercise is "
+                                     "graded right after its cell, and one CSV row per student gets the points per "
+                                     "exercise, the total, the feedback and the reasons (errors, time limits, a "
+                                     "dead kernel).")
+    grd.add_argument("submissions")
+    grd.add_argument("--csv", required=True, help="the gradebook to write")
+    grd.add_argument("--autograder", default=None,
+                     help="the autograder/ folder of `assign` (default: built now from this checkout's "
+                          "instructor material)")
+    grd.add_argument("--time-limit", type=float, default=None, help="seconds per notebook (default 1800)")
+    grd.add_argument("--cell-time-limit", type=float, default=None, help="seconds per cell (default 300)")
+    grd.add_argument("--jobs", type=_positive_int, default=1, help="notebooks graded at once (default 1)")
     ns = parser.parse_args(argv)
+    if ns.command in ("assign", "grade"):
+        # lazy: each subcommand imports only what it runs, so `python -m vs_lib --help` answers at once
+        from vs_lib.grading.commands import run_assign, run_grade
+        return run_assign(ns) if ns.command == "assign" else run_grade(ns)
     if ns.command == "exercises":
         # lazy: each subcommand imports only what it runs, so `python -m vs_lib --help` answers at once
         from vs_lib.teaching import exercises
