@@ -17,7 +17,7 @@ from vs_lib.estimation.eskf import C_BAR
 from vs_lib.model import state as S
 from vs_lib.teaching import exercises as ex
 from vs_lib.teaching import instructor
-from vs_lib.teaching import nb02_model, nb04_ibvs, nb05_eskf, nb07_vmpc
+from vs_lib.teaching import nb05_eskf
 
 from exercise_cases_b import WRONG_B  # noqa: E402
 
@@ -28,6 +28,18 @@ def _lf(eta1, eta2):           # wrong answers are built on the reference, not o
     return instructor.reference("line-feature")(eta1, eta2)
 
 
+def _gain(A, P, R, alpha):
+    return instructor.reference("kalman-gain")(A, P, R, alpha)
+
+
+def _cov(A, P, R, alpha):
+    return instructor.reference("covariance-update")(A, P, R, alpha)
+
+
+def _stage(x, u, p, phi, psi, psi_c, m):
+    return instructor.reference("vmpc-stage-cost")(x, u, p, phi, psi, psi_c, m)
+
+
 # (exercise, wrong answer, fragments the feedback must contain)
 WRONG = [
     ("line-feature", lambda a, b: np.array([math.degrees(_lf(a, b)[0]), _lf(a, b)[1]]),
@@ -35,31 +47,40 @@ WRONG = [
     ("line-feature", lambda a, b: _lf(a, b) * [1.0, -1.0], ["entry 2", "r with the wrong sign"]),
     ("depth-from-width", lambda rho, D, fu: D / rho, ["got", "expected", "focal length left out"]),
     ("depth-from-width", lambda rho, D, fu: fu * 1000 * D / rho, ["millimetres"]),
-    ("ibvs-law", lambda J, e, g, W, n: -np.linalg.pinv(J) @ (g @ e) + (np.eye(6) - np.linalg.pinv(J) @ J) @ n,
+    ("ibvs-law", lambda J, e, g, W, n: instructor.reference("ibvs-law")(J, e, g, np.eye(6), n),
      ["entry", "unweighted pseudo-inverse"]),
     ("ibvs-law", lambda J, e, g, W, n: instructor.reference("ibvs-law")(J, -e, g, W, n), ["+ instead of -"]),
     ("ibvs-law", lambda J, e, g, W, n: instructor.reference("ibvs-law")(J, e, g, W, 0 * n), ["null-space"]),
     ("ibvs-gain", (0.1, 0.1), ["settled", "too low"]),
     ("ibvs-gain", (2.0, 2.0), ["too high"]),
     ("ibvs-gain", (-1.0, 1.0), ["IBVSParams refused it", "gain"]),
-    ("kalman-gain", lambda A, P, R, a: nb05_eskf._gain_ref(A, P, R, 0.0), ["row", "R instead of R / (1 + alpha)"]),
-    ("kalman-gain", lambda A, P, R, a: -nb05_eskf._gain_ref(A, P, R, a), ["+A instead of -A"]),
-    ("kalman-gain", lambda A, P, R, a: nb05_eskf._gain_ref(A, P, R, a).T, ["shape (5, 10)", "transpose"]),
-    ("covariance-update",
-     lambda A, P, R, a: nb05_eskf._cov_ref(A, P, R, 0.0) if a > 0 else 2 * nb05_eskf._cov_ref(A, P, R, a),
+    ("first-roll", "b", ["you chose b)", "the simulated flight gives a)", "omega_x = +", "towards the pipe",
+                         "r = +"]),
+    ("first-roll", "c", ["you chose c)", "the simulated flight gives a)", "tilting its thrust", "lateral velocity"]),
+    ("first-roll", "positive", ["give one of the letters"]),
+    ("kalman-gain", lambda A, P, R, a: _gain(A, P, R, 0.0), ["row", "R instead of R / (1 + alpha)"]),
+    ("kalman-gain", lambda A, P, R, a: _gain(-np.eye(10), P, R, a), ["row", "without -A"]),
+    ("kalman-gain", lambda A, P, R, a: -_gain(A, P, R, a), ["+A instead of -A"]),
+    ("kalman-gain", lambda A, P, R, a: _gain(A, P, R, a).T, ["shape (5, 10)", "transpose"]),
+    ("covariance-update", lambda A, P, R, a: _cov(A, P, R, 0.0) if a > 0 else 2 * _cov(A, P, R, a),
      ["row 1, column 1"]),
-    ("covariance-update", lambda A, P, R, a: (1 + a) * (A + nb05_eskf._gain_ref(A, P, R, a) @ C_BAR) @ P
-     @ (A + nb05_eskf._gain_ref(A, P, R, a) @ C_BAR).T, ["K R K^T term left out"]),
-    ("vmpc-stage-cost", lambda x, u, p, phi, psi, pc, m: nb07_vmpc._stage_ref(np.r_[x[:S.ALPHA], 0.0, x[S.ALPHA + 1:]],
-                                                                            u, p, phi, psi, pc, m),
+    ("covariance-update", lambda A, P, R, a: (1 + a) * (A + _gain(A, P, R, a) @ C_BAR) @ P
+     @ (A + _gain(A, P, R, a) @ C_BAR).T, ["K R K^T term left out"]),
+    ("covariance-update", lambda A, P, R, a: (A + _gain(A, P, R, a) @ C_BAR) @ P @ (A + _gain(A, P, R, a) @ C_BAR).T
+     + _gain(A, P, R, a) @ R @ _gain(A, P, R, a).T, ["factor (1 + alpha) left out"]),
+    ("vmpc-stage-cost", lambda x, u, p, phi, psi, pc, m: _stage(np.r_[x[:S.ALPHA], 0.0, x[S.ALPHA + 1:]],
+                                                              u, p, phi, psi, pc, m),
      ["the value", "heading alpha ignored"]),
-    ("vmpc-stage-cost", lambda x, u, p, phi, psi, pc, m: 0.5 * nb07_vmpc._stage_ref(x, u, p, phi, psi, pc, m),
+    ("vmpc-stage-cost", lambda x, u, p, phi, psi, pc, m: _stage(np.r_[x[:S.THETA], x[S.THETA] + math.pi / 2,
+                                                                    x[S.THETA + 1:]], u, p, phi, psi, pc, m),
+     ["theta without the pi/2 offset"]),
+    ("vmpc-stage-cost", lambda x, u, p, phi, psi, pc, m: 0.5 * _stage(x, u, p, phi, psi, pc, m),
      ["got"]),
     ("tune-phi-wind", (0.05, 0.05), ["RMSE of r", "spec"]),
     ("tune-phi-wind", (0.2, -1.0), ["VMPCParams refused it", "phi"]),
-    ("terrain-law", lambda r, rf, rd, v, k1, k2, cv: -k1 * (1 / rd - 1 / r) + k2 * (rf - r) / cv * v,
+    ("terrain-law", lambda r, rf, rd, v, k1, k2, cv: instructor.reference("terrain-law")(r, rf, rd, v, -k1, k2, cv),
      ["first term's sign flipped"]),
-    ("terrain-law", lambda r, rf, rd, v, k1, k2, cv: k1 * (1 / rd - 1 / r) + k2 * (rf - r) / cv,
+    ("terrain-law", lambda r, rf, rd, v, k1, k2, cv: instructor.reference("terrain-law")(r, rf, rd, 1.0, k1, k2, cv),
      ["speed v_hd left out"]),
     ("terrain-gains", (0.0, 0.0), ["strayed", "spec 3 %"]),
     ("terrain-gains", (400.0, 0.0), ["strayed"]),
@@ -157,7 +178,9 @@ def test_student_notebooks_hold_placeholders_for_every_exercise():
         line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")][-1]
         statuses = json.loads(line[len("RESULT "):])
         assert set(statuses) == set(ex.REGISTRY)
-        assert all(v == expected for v in statuses.values()), (mode, statuses)
+        # in instructor mode a choice's public check only records the reference (the autograder grades it)
+        want = {k: ex.RECORDED if expected == ex.PASSED and ex.get(k).kind == "choice" else expected for k in statuses}
+        assert statuses == want, (mode, {k: v for k, v in statuses.items() if v != want[k]})
 
 
 def test_every_exercise_declares_points_a_kind_and_resolvable_forbidden_names():
@@ -230,7 +253,13 @@ def _solution_statements():
 
 
 def test_the_installed_package_holds_no_reference_solution():
-    """No reference solution (instructor/solutions) is in vs_lib's source as a whole function."""
+    """No reference solution (instructor/solutions) is in vs_lib's source as a whole function, and no reference's
+    return statement is in the exercises' modules (vs_lib/teaching): their checks compare with the library and
+    model the mistakes on it, they do not write the answer again."""
     everything = _squeeze("".join(_sources(os.path.join(ROOT, "vs_lib")).values()))
-    for key, whole, _ in _solution_statements():
+    teaching = _squeeze("".join(_sources(os.path.join(ROOT, "vs_lib", "teaching")).values()))
+    found = []
+    for key, whole, statements in _solution_statements():
         assert whole not in everything, key
+        found += [(key, st) for st in statements if st.startswith("return") and st in teaching]
+    assert not found, found

@@ -1,4 +1,4 @@
-"""Reference solutions of notebook 04 (the IBVS law and its gains)."""
+"""Reference solutions of notebook 04 (the IBVS law, its gains, and the prediction of the first roll command)."""
 
 import numpy as np
 
@@ -9,4 +9,4 @@ def ibvs(J, e, gain, W, nu_cruise):
     return -Jp @ gain @ e + (np.eye(6) - Jp @ J) @ nu_cruise
 
 
-SOLUTIONS = {"ibvs-law": ibvs, "ibvs-gain": (1.0, 1.0)}
+SOLUTIONS = {"ibvs-law": ibvs, "ibvs-gain": (1.0, 1.0), "first-roll": "a"}

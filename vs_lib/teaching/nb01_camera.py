@@ -26,30 +26,27 @@ def _eta_samples(rng, n=6):
     return out
 
 
-def _line_feature_ref(eta1, eta2):
-    return line_feature(eta1, eta2)
-
-
 def _check_line_feature(fn):
     samples = _eta_samples(_rng("line-feature"))
-    mistakes = [("theta in degrees", lambda a, b: np.array([math.degrees(_line_feature_ref(a, b)[0]),
-                                                            _line_feature_ref(a, b)[1]])),
-                ("theta without the pi/2 offset", lambda a, b: _line_feature_ref(a, b) - np.array([math.pi / 2, 0])),
-                ("r with the wrong sign", lambda a, b: _line_feature_ref(a, b) * np.array([1.0, -1.0]))]
-    return _compare(fn, _line_feature_ref, samples, ("eta1", "eta2"), mistakes=mistakes)
-
+    mistakes = [("theta in degrees", lambda a, b: np.array([math.degrees(line_feature(a, b)[0]),
+                                                            line_feature(a, b)[1]])),
+                ("theta without the pi/2 offset", lambda a, b: line_feature(a, b) - np.array([math.pi / 2, 0])),
+                ("r with the wrong sign", lambda a, b: line_feature(a, b) * np.array([1.0, -1.0]))]
+    return _compare(fn, line_feature, samples, ("eta1", "eta2"), mistakes=mistakes)
 
 
 register(Exercise(
     "line-feature", "01_camera_and_line_feature", "line feature",
-    "Write line_feature(eta1, eta2) -> (theta, r): the line through two midline points (normalized "
-    "coordinates, on different rows), theta = pi/2 + atan((x2 - x1)/(y2 - y1)) and r = x sin(theta) + y cos(theta) "
-    "(Eq. 5).",
-    "theta is in radians and equals pi/2 for an upright line; r is the signed distance of the line from the image centre.",
+    "Write line_feature(eta1, eta2) -> (theta, r): the line feature of Eq. (5) of the line through two midline "
+    "points eta1 = (x1, y1), eta2 = (x2, y2) (normalized coordinates, on different rows), on the branch of "
+    "Section 3 (theta in (0, pi)).",
+    "theta = pi/2 + atan((x2 - x1)/(y2 - y1)), in radians, equals pi/2 for an upright line; r = x sin(theta) + "
+    "y cos(theta) at either point is the signed distance of the line from the image centre.",
     _check_line_feature, points=2, forbidden=("vs_lib.model.features.line_feature",)))
 
 
 def _depth_ref(rho, D, fu):
+    """The library's depth, looked up by name when the check runs (tests/test_exercise_sandbox.py patches it)."""
     return depth_from_width(rho, D, fu)
 
 
@@ -57,9 +54,9 @@ def _check_depth(fn):
     rng = _rng("depth-from-width")
     samples = [(float(rng.uniform(100, 600)), float(rng.uniform(0.1, 2.0)), float(rng.uniform(300, 900)))
                for _ in range(6)]
-    mistakes = [("D / rho (the focal length left out: rho is in pixels)", lambda r, D, f: D / r),
-                ("rho / (fu D) (inverted)", lambda r, D, f: r / (f * D)),
-                ("D in millimetres", lambda r, D, f: f * 1000 * D / r)]
+    mistakes = [("D / rho (the focal length left out: rho is in pixels)", lambda r, D, f: depth_from_width(r, D, 1.0)),
+                ("rho / (fu D) (inverted)", lambda r, D, f: 1.0 / depth_from_width(r, D, f)),
+                ("D in millimetres", lambda r, D, f: 1000.0 * depth_from_width(r, D, f))]
     return _compare(fn, _depth_ref, samples, ("rho", "D", "fu"), mistakes=mistakes)
 
 

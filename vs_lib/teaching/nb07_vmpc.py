@@ -25,16 +25,7 @@ from vs_lib.teaching.exercises import (FLIGHT_TIME_LIMIT, Exercise, Wrong, _buil
 from vs_lib.world.pipeline import Pipeline
 
 
-def _stage_ref(x, u, p, phi, psi, psi_c, m):
-    g = 9.81
-    v_h = math.cos(x[S.ALPHA]) * x[S.VX] + math.sin(x[S.ALPHA]) * x[S.VY]
-    e = np.array([x[S.THETA] - math.pi / 2, x[S.R], v_h - p[7], x[S.VZ] - p[8]])
-    return float(e @ (np.asarray(phi) * e) + u[:3] @ (np.asarray(psi) * u[:3])
-                 + psi_c * ((u[3] - m * g) / (m * g)) ** 2)
-
-
 def _check_stage_cost(fn):
-
     rng = _rng("vmpc-stage-cost")
     sc = scenarios.paper_sim()
     m = sc.vehicle.mass
@@ -55,15 +46,16 @@ def _check_stage_cost(fn):
         xs, us, ps = ca.SX.sym("x", S.NX), ca.SX.sym("u", S.NU), ca.SX.sym("p", 9)
         r = ca.Function("r", [xs, us, ps], [stage(xs, us, ps)])
         return float(ca.sumsqr(r(x, u, p)))
-    def heading_ignored(x, u, p, phi, psi, pc, mass):      # v_h = v_x
+
+    def heading_ignored(x, u, p, phi, psi, pc, mass):      # v_h = v_x: the library's cost at alpha = 0
         x0 = np.array(x, float)
         x0[S.ALPHA] = 0.0
-        return _stage_ref(x0, u, p, phi, psi, pc, mass)
+        return ref(x0, u, p, phi, psi, pc, mass)
 
     def no_offset(x, u, p, phi, psi, pc, mass):            # theta - 0 instead of theta - pi/2
         x1 = np.array(x, float)
         x1[S.THETA] += math.pi / 2
-        return _stage_ref(x1, u, p, phi, psi, pc, mass)
+        return ref(x1, u, p, phi, psi, pc, mass)
     mistakes = [("v_h = v_x (the heading alpha ignored)", heading_ignored),
                 ("theta without the pi/2 offset", no_offset)]
     return _compare(fn, ref, samples, ("x", "u", "p", "phi", "psi", "psi_c", "m"), tol=1e-8, mistakes=mistakes)
@@ -71,10 +63,13 @@ def _check_stage_cost(fn):
 
 register(Exercise(
     "vmpc-stage-cost", "07_vmpc", "VMPC",
-    "Write stage_cost(x, u, p, phi, psi, psi_c, m) -> float: the VMPC's stage cost (Eq. 22) "
+    "Write stage_cost(x, u, p, phi, psi, psi_c, m) -> float: the VMPC's stage cost of Eq. (22), with our thrust "
+    "term, for the state x (8,), the input u = [omega; c] (4,), the solve's parameters p (9,) (p[7] = v_hd, "
+    "p[8] = v_zd), the diagonal weights phi (4 entries) and psi (3), the thrust weight psi_c and the mass m "
+    "(use vs_lib.model.state for the indices).",
     "||x_o - x_od||^2_Phi + ||omega||^2_Psi + psi_c ((c - m g)/(m g))^2 with x_o = [theta; r; v_h; v_z], "
-    "v_h = cos(alpha) v_x + sin(alpha) v_y and x_od = [pi/2; 0; p[7]; p[8]] (use vs_lib.model.state for the indices).",
-    "Phi and Psi are diagonal (given as tuples); the thrust term is our addition (vs_lib.controllers.vmpc).",
+    "v_h = cos(alpha) v_x + sin(alpha) v_y (Eq. 18) and x_od = [pi/2; 0; p[7]; p[8]]; Phi and Psi are diagonal "
+    "(given as tuples); the thrust term is our addition (vs_lib.controllers.vmpc).",
     _check_stage_cost, points=2,
     forbidden=("vs_lib.controllers.vmpc_cost.vmpc_residuals",)))
 
@@ -103,5 +98,6 @@ register(Exercise(
     f"Choose (phi_theta, phi_r) for ESKF-PRE-VMPC so that in the paper's wind, from 0.3 m beside a straight pipe, "
     f"the RMSE of r after {PHI_WIND_SPEC['from_s']} s is at most {PHI_WIND_SPEC['rmse_r']} and that of theta at "
     f"most {PHI_WIND_SPEC['rmse_theta']} rad.",
-    "the wind pushes sideways: r needs a weight large enough to be held against it (Table III).",
+    "the wind pushes sideways: r needs a weight large enough to be held against it, and theta one large enough "
+    "not to be traded away for r (Section 2; fly a few pairs with the wind on in the panel of Section 6 first).",
     _check_phi_wind, points=3, kind="tune", time_limit=FLIGHT_TIME_LIMIT))

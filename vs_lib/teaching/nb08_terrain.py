@@ -1,6 +1,7 @@
 """The exercises of notebook 08 (notebooks/08_terrain_adaptive_velocity.ipynb): the terrain-adaptive climb rate.
 
-``terrain-law`` writes the climb rate of Eq. (24), checked on seeded random
+``terrain-law`` writes the climb rate of Eq. (24), checked against
+:func:`vs_lib.controllers.terrain_law.vertical_velocity_reference` on seeded random
 inputs; ``terrain-gains`` chooses (k1, k2), checked by flying ESKF-PRE-VMPC
 up the slope of the paper's track against :data:`TERRAIN_SPEC`. Importing
 this module registers them with :mod:`vs_lib.teaching.exercises`.
@@ -11,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from vs_lib import sim
-from vs_lib.controllers.terrain_law import TerrainLawParams
+from vs_lib.controllers.terrain_law import TerrainLawParams, vertical_velocity_reference
 from vs_lib.controllers.vmpc import VMPCController
 from vs_lib.controllers.vmpc_problem import VMPCParams
 from vs_lib.sim import scenarios
@@ -20,19 +21,23 @@ from vs_lib.teaching.exercises import (FLIGHT_TIME_LIMIT, Exercise, Wrong, _buil
 from vs_lib.world.pipeline import Pipeline
 
 
-def _vzd_ref(rho, rho_f, rho_d, v_hd, k1, k2, c_v):
-    return k1 * (1.0 / rho_d - 1.0 / rho) + k2 * (rho_f - rho) / c_v * v_hd
+def _lib_vzd(rho, rho_f, rho_d, v_hd, k1, k2, c_v):
+    """The library's Eq. (24) with these gains and the clipping out of reach (the exercise leaves it out)."""
+    return vertical_velocity_reference(rho, rho_f, rho_d, v_hd,
+                                       TerrainLawParams(k1=k1, k2=k2, c_v=c_v, max_vz=1e9))
 
 
 def _check_terrain_law(fn):
     rng = _rng("terrain-law")
     samples = [(float(rng.uniform(200, 400)), float(rng.uniform(200, 400)), 300.0, 0.5, 400.0, 1.5, 240.0)
                for _ in range(6)]
+    # the first term alone is the law with k2 = 0: flipping its sign subtracts it twice
     mistakes = [("1/rho - 1/rho_d (the first term's sign flipped)",
-                 lambda r, rf, rd, v, k1, k2, cv: -k1 * (1 / rd - 1 / r) + k2 * (rf - r) / cv * v),
+                 lambda r, rf, rd, v, k1, k2, cv: _lib_vzd(r, rf, rd, v, k1, k2, cv) - 2 * _lib_vzd(r, rf, rd, v, k1,
+                                                                                                  0.0, cv)),
                 ("the speed v_hd left out of the second term",
-                 lambda r, rf, rd, v, k1, k2, cv: k1 * (1 / rd - 1 / r) + k2 * (rf - r) / cv)]
-    return _compare(fn, _vzd_ref, samples, ("rho", "rho_f", "rho_d", "v_hd", "k1", "k2", "c_v"), mistakes=mistakes)
+                 lambda r, rf, rd, v, k1, k2, cv: _lib_vzd(r, rf, rd, 1.0, k1, k2, cv))]
+    return _compare(fn, _lib_vzd, samples, ("rho", "rho_f", "rho_d", "v_hd", "k1", "k2", "c_v"), mistakes=mistakes)
 
 
 register(Exercise(
@@ -40,7 +45,9 @@ register(Exercise(
     "Write v_zd(rho, rho_f, rho_d, v_hd, k1, k2, c_v) -> m/s: the terrain-adaptive climb rate of Eq. (24), without "
     "the clipping: a first term that restores the width rho to rho_d and a second that anticipates a slope from "
     "rho_f - rho.",
-    "too close (rho > rho_d) must climb (v_zd > 0); a pipe that widens ahead (rho_f > rho) rises ahead.",
+    "1/rho measures the height (Eq. 6): the first term is k1 times a difference of inverse widths, the second k2 "
+    "times (rho_f - rho) / c_v times the speed. Too close (rho > rho_d) must climb (v_zd > 0); a pipe that widens "
+    "ahead (rho_f > rho) rises ahead.",
     _check_terrain_law, points=2,
     forbidden=("vs_lib.controllers.terrain_law.vertical_velocity_reference",)))
 
