@@ -19,7 +19,7 @@ from vs_lib.teaching import exercises as ex
 from vs_lib.teaching import instructor
 from vs_lib.teaching import nb05_eskf
 
-from exercise_cases_b import WRONG_B  # noqa: E402
+from exercise_cases_b import WRONG_B, WRONG_CHOICES_B  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -99,6 +99,21 @@ def test_there_are_enough_exercises_on_every_topic():
     notebooks = {e.notebook for e in ex.REGISTRY.values()}
     for nb in notebooks:
         assert os.path.exists(os.path.join(ROOT, "notebooks", nb + ".ipynb")), nb
+
+
+@pytest.mark.parametrize("key,wrong,fragments", WRONG_CHOICES_B, ids=[f"{w[0]}-{w[1]}" for w in WRONG_CHOICES_B])
+def test_a_wrong_choice_is_recorded_by_the_public_check_and_failed_by_the_grade(key, wrong, fragments):
+    assert ex.check(key, wrong).status == ex.RECORDED
+    fb = ex.grade(key, wrong, instructor.reference(key))
+    assert fb.status == ex.FAILED, fb
+    for frag in fragments:
+        assert frag in fb.message, (frag, fb.message)
+
+
+def test_every_choice_has_two_wrong_choices_tested():
+    for key, e in ex.REGISTRY.items():
+        if e.kind == "choice":
+            assert sum(w[0] == key for w in WRONG_CHOICES_B) >= 2, key
 
 
 @pytest.mark.parametrize("key", list(ex.REGISTRY))

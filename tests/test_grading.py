@@ -25,7 +25,7 @@ from vs_lib.teaching import instructor
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NB = "01_camera_and_line_feature"
-CELL_LIMIT = 15.0               # the endless loop is stopped here; every other cell of the class takes < 2 s
+CELL_LIMIT = 20.0               # the endless loop is stopped here; every other cell of the class takes < 2 s
 
 
 def _src(cell):
@@ -86,7 +86,9 @@ def _trimmed(path, replace=None, insert_after=None):
         i = [j for j, c in enumerate(cells) if key in REPORT_CALL.findall(_src(c))][0]
         cells.insert(i + 1, {"cell_type": "code", "id": f"x-{key}", "metadata": {}, "execution_count": None,
                              "outputs": [], "source": text})
-    nb["cells"] = copy.deepcopy(cells)
+    setup = {"cell_type": "code", "id": "x-setup", "metadata": {}, "execution_count": None, "outputs": [],
+             "source": "from vs_lib.teaching import exercises  # the notebook's setup cell: imports take seconds"}
+    nb["cells"] = copy.deepcopy([setup] + cells)
     return nb
 
 

@@ -8,8 +8,10 @@ copy), or the value of a choice. One module per notebook; each body uses only
 the notebook's cell.
 """
 
-from . import nb01_camera, nb02_model, nb04_ibvs, nb05_eskf, nb06_prediction, nb07_vmpc, nb08_terrain
+from . import (nb01_camera, nb02_model, nb03_simulator, nb04_ibvs, nb05_eskf, nb06_prediction, nb07_vmpc, nb08_terrain,
+               nb09_stability)
 
-MODULES = (nb01_camera, nb02_model, nb04_ibvs, nb05_eskf, nb06_prediction, nb07_vmpc, nb08_terrain)
+MODULES = (nb01_camera, nb02_model, nb03_simulator, nb04_ibvs, nb05_eskf, nb06_prediction, nb07_vmpc, nb08_terrain,
+           nb09_stability)
 
 SOLUTIONS = {key: ref for module in MODULES for key, ref in module.SOLUTIONS.items()}

@@ -1,4 +1,5 @@
-"""Reference solutions of notebook 02 (the feature Jacobian, Eq. 7, and the twist map, Eq. 9)."""
+"""Reference solutions of notebook 02 (the feature Jacobian, Eq. 7, the twist map, Eq. 9, and the line's interaction matrix at
+the nominal image, a derivation)."""
 
 import math
 
@@ -33,4 +34,16 @@ def camera_twist(psi, nu, camera):
     return np.r_[v_c, R_CB @ omega_B]
 
 
-SOLUTIONS = {"chi-jacobian": J_chi_eta, "twist-map": T, "camera-twist": camera_twist}
+def J_line_nominal(y1, y2, z1, z2):
+    import sympy as sp
+    # J^chi_eta at x1 = x2 = 0: theta row (-1, 0, 1, 0) / (y2 - y1), r row (y2, 0, -y1, 0) / (y2 - y1);
+    # the point interaction matrix at x = 0 has the x row (-1/Z, 0, 0, 0, -1, y) and the y row
+    # (0, -1/Z, y/Z, 1 + y^2, 0, 0), which J^chi_eta does not pick (its y columns are zero).
+    dy = y2 - y1
+    theta_row = [(1 / z1 - 1 / z2) / dy, 0, 0, 0, 0, 1]
+    r_row = [-(y2 / z1 - y1 / z2) / dy, 0, 0, 0, -1, 0]
+    return sp.Matrix([theta_row, r_row])
+
+
+SOLUTIONS = {"chi-jacobian": J_chi_eta, "twist-map": T, "camera-twist": camera_twist,
+             "line-interaction": J_line_nominal}
