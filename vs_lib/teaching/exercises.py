@@ -1,15 +1,20 @@
-"""Coursework: exercises with automatic feedback, and an instructor mode that proves them solvable.
+"""Coursework: exercises with automatic feedback, points for the gradebook, and an instructor mode.
 
 An :class:`Exercise` has a key, the notebook it belongs to, a short statement,
 a hint, a ``check`` that takes the student's object (a function, a number, a
-parameter tuple) and returns :class:`Feedback`, and a ``reference`` solution.
-Checks test behaviour, never text: a function is evaluated at seeded random
-points against the library's own implementation (the first wrong entry is
-named with its row, column, the value got, the value expected and the
-input), and a choice of gains or weights is flown in a short closed loop and
-compared with a specification. Where a wrong answer matches a typical mistake
-(a sign, a transpose, degrees for radians, a missing factor) the feedback
-says which.
+parameter tuple, a letter, a SymPy expression) and returns the feedback, its
+``points``, its ``kind`` (:data:`KINDS`) and the library functions the
+answer must not call. Checks test behaviour, never text: a function is
+evaluated at seeded random points against the library's own implementation
+(the first wrong entry is named with its row, column, the value got, the
+value expected and the input), a choice of gains or weights is flown or
+evaluated against a specification, a prediction is compared with what the
+simulation does, and a conceptual choice is recorded here and graded
+against the instructor's key by the autograder (:func:`grade`). Where a
+wrong answer matches a typical mistake (a sign, a transpose, degrees for
+radians, a missing factor) the feedback says which. The reference solutions
+are not in this package: they are the instructor's material
+(vs_lib/teaching/instructor.py).
 
 In a notebook an exercise cell reads::
 
@@ -19,22 +24,23 @@ In a notebook an exercise cell reads::
     exercises.report("depth-from-width", exercises.answer("depth-from-width", my_depth))
 
 :func:`answer` returns the student's object, or the reference solution in
-instructor mode (environment variable ``VS_INSTRUCTOR=1``). :func:`report`
-checks and prints the feedback; a placeholder (a function that raises
-``NotImplementedError``, ``...`` or None) is reported as "not attempted" and
-the notebook runs on. ``python -m vs_lib exercises`` checks every reference
-solution (the instructor check).
+instructor mode (environment variable ``VS_INSTRUCTOR=1``, where the
+instructor's material is present). :func:`report` checks and prints the
+feedback and keeps the answer for the autograder (:func:`submitted`); a
+placeholder (a function that raises ``NotImplementedError`` or whose body is
+``...``, or the value ``...`` or None) is reported as "not attempted" and the
+notebook runs on. ``python -m vs_lib exercises`` checks every reference
+solution (the instructor check); :func:`grade` is the autograder's verdict
+(the same check on other random inputs, :func:`hidden_inputs`).
 
-This module is the machinery (the registry, :func:`check`, :func:`report`,
-:func:`summary` and the helpers the checks are written with); the exercises
-themselves live in one module per notebook, which registers its exercises
-when it is imported: vs_lib/teaching/nb01_camera.py,
-vs_lib/teaching/nb02_model.py, vs_lib/teaching/nb04_ibvs.py,
-vs_lib/teaching/nb05_eskf.py, vs_lib/teaching/nb06_prediction.py,
-vs_lib/teaching/nb07_vmpc.py and vs_lib/teaching/nb08_terrain.py. The
-package vs_lib/teaching/__init__.py imports them all, in the notebooks'
-order, so importing this module (which imports its package first) finds
-every exercise registered.
+This module is the registry and the sandboxed checking; the helpers the
+checks are written with are in vs_lib/teaching/answer_checks.py (re-exported
+here), and the exercises themselves live in one module per notebook, which
+registers its exercises when it is imported (vs_lib/teaching/nb01_camera.py
+to vs_lib/teaching/nb09_stability.py). The package
+vs_lib/teaching/__init__.py imports them all, in the notebooks' order, so
+importing this module (which imports its package first) finds every exercise
+registered.
 
 Every answer is checked in a sandbox (vs_lib/teaching/sandbox.py): a child
 process forked from the notebook's kernel runs the check and sends the
