@@ -1,11 +1,24 @@
-"""Fixtures shared by the vision tests: the default track and the simulation camera."""
+"""Fixtures shared by the vision tests: the default track and the simulation camera.
+
+Under pytest-xdist (CI: ``-n 2`` on 2 cores) the workers share the cores. NumPy's OpenBLAS would
+start one thread per core in every worker, and in every notebook kernel, joblib worker and
+subprocess a worker starts (they inherit this environment): more BLAS threads than cores, which
+spin and wait for each other and slow the small matrix products of many tests several-fold.
+One BLAS thread per worker, set here before NumPy is first imported in the worker; a run
+that sets the variable itself keeps its own value.
+"""
 
 from __future__ import annotations
 
-import pytest
+import os
 
-from vs_lib.model.camera import Camera
-from vs_lib.world.pipeline import Pipeline
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import pytest  # noqa: E402
+
+from vs_lib.model.camera import Camera  # noqa: E402
+from vs_lib.world.pipeline import Pipeline  # noqa: E402
 
 
 @pytest.fixture(scope="module")

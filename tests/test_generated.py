@@ -3,6 +3,7 @@ and the committed module against a fresh regeneration."""
 
 from __future__ import annotations
 
+import json
 import os
 import pathlib
 import subprocess
@@ -131,23 +132,49 @@ def test_vectorized_and_scalar_evaluations_agree(rng, cam):
 
 
 # --------------------------------------------------------------- regeneration
+# One process runs the generator's command line (`python -m vs_lib.derivation.codegen`, through runpy, the
+# same entry point) three times: write, --check on that text, --check on a modified copy. The SymPy
+# derivation (symbolic.model_expressions, cached) is built once there; each run still prints the module
+# afresh (cse and printing), so each --check compares against a real regeneration. Three separate
+# processes would derive the same expressions three times (about 40 s of CPU for nothing).
+_CLI_DRIVER = r"""
+import contextlib, io, json, pathlib, runpy, sys
+
+def cli(*args):
+    sys.argv = ["python -m vs_lib.derivation.codegen", *args]
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            runpy.run_module("vs_lib.derivation.codegen", run_name="__main__", alter_sys=True)
+            code = None
+        except SystemExit as exc:
+            code = exc.code
+    return {"code": code, "stdout": out.getvalue(), "stderr": err.getvalue()}
+
+fresh, bad = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])
+runs = {"write": cli("--out", str(fresh)), "check_same": cli("--check", "--out", str(fresh))}
+bad.write_text(fresh.read_text().replace("xp.cos(", "xp.sin(", 1))
+runs["check_modified"] = cli("--check", "--out", str(bad))
+print(json.dumps(runs))
+"""
+
+
 def test_regeneration_is_byte_identical(tmp_path):
     """A fresh generation (other hash seed, other process) equals the committed module."""
-    out = tmp_path / "_generated.py"
+    out, bad = tmp_path / "_generated.py", tmp_path / "_generated_modified.py"
     env = dict(os.environ, PYTHONHASHSEED="4242")
-    subprocess.run([sys.executable, "-m", "vs_lib.derivation.codegen", "--out", str(out)], check=True, env=env,
-                   capture_output=True)
+    proc = subprocess.run([sys.executable, "-c", _CLI_DRIVER, str(out), str(bad)], check=True, env=env,
+                          capture_output=True, text=True)
+    runs = json.loads(proc.stdout)
+    assert runs["write"]["code"] == 0, runs["write"]
     assert out.read_bytes() == codegen.TARGET.read_bytes(), (
         "vs_lib/model/_generated.py is stale: run `python -m vs_lib.derivation.codegen`")
     # --check on the same text passes; on a modified text it fails with a diff.
-    ok = subprocess.run([sys.executable, "-m", "vs_lib.derivation.codegen", "--check", "--out", str(out)],
-                        capture_output=True, text=True)
-    assert ok.returncode == 0, ok.stdout + ok.stderr
-    out.write_text(out.read_text().replace("xp.cos(", "xp.sin(", 1))
-    bad = subprocess.run([sys.executable, "-m", "vs_lib.derivation.codegen", "--check", "--out", str(out)],
-                         capture_output=True, text=True)
-    assert bad.returncode == 1
-    assert "--- " in bad.stdout and "+++ " in bad.stdout and "stale" in bad.stderr
+    ok = runs["check_same"]
+    assert ok["code"] == 0, ok["stdout"] + ok["stderr"]
+    bad_run = runs["check_modified"]
+    assert bad_run["code"] == 1
+    assert "--- " in bad_run["stdout"] and "+++ " in bad_run["stdout"] and "stale" in bad_run["stderr"]
 
 
 def test_generated_module_has_header_and_no_timestamp():

@@ -72,6 +72,16 @@ def test_point_interaction_matrix_derivation_equals_closed_form():
     assert sp.simplify(derived - closed) == sp.zeros(2, 6)
 
 
+def test_the_identity_check_on_the_unit_circles_proves_and_refutes():
+    """R^T R = I for the ZYX rotation (the step in camera_twist_from_nu); R R and a stray angle are not I."""
+    R, angles = symbolic.rotation_zyx(), (symbolic.phi, symbolic.beta, symbolic.alpha)
+    assert symbolic.is_identity_on_unit_circles(R.T * R, angles)
+    assert symbolic.is_identity_on_unit_circles(sp.eye(3), angles)
+    assert not symbolic.is_identity_on_unit_circles(R * R, angles)
+    assert not symbolic.is_identity_on_unit_circles(R.T * R + sp.diag(sp.sin(symbolic.phi) ** 2, 0, 0), angles)
+    assert not symbolic.is_identity_on_unit_circles(R.T * R * sp.diag(1, 1, symbolic.phi), angles)
+
+
 def test_point_interaction_matrix_against_moving_camera(rng):
     for _ in range(100):
         P = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(0.5, 4)])

@@ -43,6 +43,14 @@ def _ray_cast_edges(cam, p_WB, R_WB, a, b, radius, y, n=4000):
     u = np.linspace(0, cam.width, n)
     x = (u - cam.cu) / cam.fu
     dirs = np.column_stack([x, np.full(n, y), np.ones(n)]) @ R_WC.T        # (n, 3) in W
+    # Every ray of row y lies in the plane through the camera centre spanned by (1, 0, 0) and (0, y, 1)
+    # (camera frame), of normal (0, -1, y). A hit point is within sqrt((L/2)^2 + radius^2) of its piece's
+    # midpoint, so a piece farther than that from the plane (plus 1 mm for rounding) cannot be hit: leaving
+    # those out gives the same hits for a fraction of the work (most of the 512 pieces are far from the row).
+    n_W = R_WC @ np.array([0.0, -1.0, y]) / math.hypot(1.0, y)
+    reach = np.sqrt((0.5 * np.linalg.norm(b - a, axis=1)) ** 2 + radius**2) + 1e-3
+    near = np.abs((0.5 * (a + b) - p_WC) @ n_W) <= reach
+    a, b = a[near], b[near]
     axis = b - a
     L = np.linalg.norm(axis, axis=1)
     axis = axis / L[:, None]                                             # (P, 3)

@@ -54,6 +54,30 @@ def vee(S: sp.Matrix) -> sp.Matrix:
     return sp.Matrix([S[2, 1], S[0, 2], S[1, 0]])
 
 
+def is_identity_on_unit_circles(M: sp.Matrix, angles) -> bool:
+    """Whether ``M`` equals the identity for every value of ``angles``, ``M`` polynomial in their sin and cos.
+
+    Each entry minus its target, written in ``c = cos(q)``, ``s = sin(q)``, is
+    divided by the polynomials ``c**2 + s**2 - 1`` (a Groebner basis: one per
+    angle, in distinct variables); the identity holds exactly when every
+    remainder is 0. A proof, like ``trigsimp`` giving 1 and 0, at a fraction of
+    its cost.
+    """
+    gens, circle, sub = [], [], {}
+    for q in angles:
+        c_, s_ = sp.Dummy(f"c_{q}"), sp.Dummy(f"s_{q}")
+        sub.update({sp.cos(q): c_, sp.sin(q): s_})
+        gens += [c_, s_]
+        circle.append(c_**2 + s_**2 - 1)
+    for e, target in zip(M, sp.eye(M.rows)):
+        p = sp.expand((e - target).xreplace(sub))
+        if p.free_symbols & set(angles):      # the angles appear other than in sin and cos
+            return False
+        if sp.reduced(p, circle, *gens)[1] != 0:
+            return False
+    return True
+
+
 # ---------------------------------------------------------------------------
 # Attitude
 # ---------------------------------------------------------------------------
@@ -205,9 +229,9 @@ def camera_twist_from_nu() -> sp.Matrix:
     v = sp.Matrix([vx, vy, vz])
     w = sp.Matrix([wx, wy, wz])
     # R_WB^T (R_WB [w]x t) = (R_WB^T R_WB) [w]x t; the product is I, which
-    # SymPy confirms entry by entry, so the lever-arm term loses its trig.
-    RtR = (R_WB.T * R_WB).applyfunc(sp.trigsimp)
-    assert RtR == sp.eye(3)
+    # SymPy confirms entry by entry (is_identity_on_unit_circles), so the lever-arm term loses its trig.
+    RtR = sp.eye(3)
+    assert is_identity_on_unit_circles(R_WB.T * R_WB, (phi, beta, alpha))
     v_c = R_BC.T * (R_WB.T * v + RtR * skew(w) * t_BC)
     w_c = vee(R_BC.T * skew(w) * R_BC)
     twist_c = sp.Matrix.vstack(v_c, w_c)
