@@ -123,7 +123,8 @@ def test_reference_solution_passes(key):
     if fb.status == ex.RECORDED:                 # a choice: the public check records it, the autograder grades it
         fb = ex.grade(key, ref, ref)
     assert fb.passed, fb
-    assert ex.grade(key, ref, ref).passed        # and on the autograder's own (hidden) inputs
+    if ex.get(key).kind in ("write", "derive"):  # random inputs: the autograder draws its own (hidden) ones
+        assert ex.grade(key, ref, ref).passed    # (a flight or a choice is graded as it is checked)
 
 
 @pytest.mark.parametrize("key,wrong,fragments", WRONG, ids=[f"{w[0]}-{i}" for i, w in enumerate(WRONG)])
