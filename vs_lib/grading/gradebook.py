@@ -27,7 +27,7 @@ import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from vs_lib.grading.hidden import REPORT_CALL
+from vs_lib.grading.hidden import reported_keys
 
 #: Seconds a whole notebook may take (kernel start, every cell and every test), unless ``--time-limit`` says.
 DEFAULT_TIME_LIMIT = 1800.0
@@ -101,8 +101,7 @@ def match_notebook(path: Path, manifest: dict) -> str | None:
         return name
     if path.stem in manifest:
         return path.stem
-    keys = {k for c in nb.get("cells", []) if c.get("cell_type") == "code"
-            for k in REPORT_CALL.findall("".join(c.get("source", "")))}
+    keys = {k for c in nb.get("cells", []) for k in reported_keys(c)}
     hits = [n for n, exs in manifest.items() if keys & set(exs)]
     return hits[0] if len(hits) == 1 else None
 

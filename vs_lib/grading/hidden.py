@@ -20,6 +20,19 @@ import re
 #: An exercise cell's report call, ``exercises.report("KEY", ...)``: group 1 is the key.
 REPORT_CALL = re.compile(r"""exercises\.report\(\s*["']([\w-]+)["']""")
 
+
+def cell_source(cell) -> str:
+    """A notebook cell's source as one string (nbformat stores a string or a list of lines)."""
+    src = cell.get("source", "")
+    return "".join(src) if isinstance(src, list) else src
+
+
+def reported_keys(cell) -> list[str]:
+    """The exercises a code cell reports, in order, each once (none for another kind of cell)."""
+    if cell.get("cell_type") != "code":
+        return []
+    return list(dict.fromkeys(REPORT_CALL.findall(cell_source(cell))))
+
 #: The MIME type of a grading result in a cell's outputs (read by :mod:`vs_lib.grading.worker`).
 RESULT_MIME = "application/vnd.vs-workbook.grade+json"
 

@@ -41,7 +41,7 @@ import tempfile
 import textwrap
 from pathlib import Path
 
-from vs_lib.grading.hidden import REPORT_CALL
+from vs_lib.grading.hidden import cell_source, reported_keys
 
 from vs_lib.teaching import exercises, instructor
 
@@ -76,15 +76,10 @@ def test_{ident}(env):
 
 def exercise_key(cell: dict) -> str | None:
     """The exercise a notebook cell answers: a code cell tagged ``exercise`` that reports one; else None."""
-    if cell.get("cell_type") != "code" or "exercise" not in cell.get("metadata", {}).get("tags", []):
+    if "exercise" not in cell.get("metadata", {}).get("tags", []):
         return None
-    found = REPORT_CALL.findall(_source(cell))
+    found = reported_keys(cell)
     return found[0] if found else None
-
-
-def _source(cell: dict) -> str:
-    src = cell.get("source", "")
-    return "".join(src) if isinstance(src, list) else src
 
 
 def _body_lines(fn) -> tuple[list[str], list[str]]:
@@ -153,15 +148,13 @@ def master_notebook(nb: dict, name: str, refs: dict) -> dict:
         ex = exercises.get(key)
         if key not in refs:
             raise ValueError(f"the instructor's material has no solution for exercise {key!r}")
-        solved = dict(cell, source=splice_solution(_source(cell), key, refs[key]), outputs=[],
+        solved = dict(cell, source=splice_solution(cell_source(cell), key, refs[key]), outputs=[],
                       execution_count=None)
         test = {"cell_type": "code", "id": f"vs-{key}-test", "metadata": {}, "execution_count": None,
                 "outputs": [],
                 "source": _TEST.format(points=ex.points, ident=re.sub(r"\W", "_", key), key=key,
                                        solution=refs[key] if ex.kind == "choice" else None)}
         cells += [_raw(f"# BEGIN QUESTION\nname: {key}\npoints: {ex.points:g}", f"vs-{key}-question"),
-                  {"cell_type": "markdown", "id": f"vs-{key}-prompt", "metadata": {},
-                   "source": f"Exercise `{key}`: {ex.statement}"},
                   _raw("# BEGIN SOLUTION", f"vs-{key}-begin-solution"), solved,
                   _raw("# END SOLUTION", f"vs-{key}-end-solution"), _raw("# BEGIN TESTS", f"vs-{key}-begin-tests"),
                   test, _raw("# END TESTS", f"vs-{key}-end-tests"), _raw("# END QUESTION", f"vs-{key}-end")]
@@ -174,15 +167,6 @@ def master_notebook(nb: dict, name: str, refs: dict) -> dict:
 def notebooks_with_exercises() -> list[str]:
     """The notebooks (names without .ipynb) that hold exercises, in the registry's order."""
     return list(dict.fromkeys(e.notebook for e in exercises.REGISTRY.values()))
-
-
-def _drop_prompt_markers(nb: dict) -> None:
-    """The otter markers left in the autograder's copy are comments; the question headers otter adds are not
-    part of the student's notebook, so both copies keep the committed notebook's cells one for one."""
-    for cell in nb["cells"]:
-        if cell.get("cell_type") == "markdown" and _source(cell).startswith("Exercise `"):
-            cell["source"] = ""
-    nb["cells"] = [c for c in nb["cells"] if not (c.get("cell_type") == "markdown" and _source(c) == "")]
 
 
 def assign(out_dir, notebooks=None, notebooks_dir=NOTEBOOKS_DIR) -> dict:
@@ -236,7 +220,6 @@ def assign(out_dir, notebooks=None, notebooks_dir=NOTEBOOKS_DIR) -> dict:
             for side in ("student", "autograder"):
                 made = json.loads((work / "dist" / side / f"{name}.ipynb").read_text())
                 tests = made.get("metadata", {}).get("otter", {}).pop("tests", {})
-                _drop_prompt_markers(made)
                 (tmp / side / f"{name}.ipynb").write_text(json.dumps(made, indent=1) + "\n")
                 if side == "autograder":
                     for key, text in tests.items():

@@ -36,13 +36,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from vs_lib.grading.hidden import REPORT_CALL, RESULT_MIME
+from vs_lib.grading.hidden import RESULT_MIME, reported_keys
 
-
-
-def _source(cell) -> str:
-    src = cell.get("source", "")
-    return "".join(src) if isinstance(src, list) else src
 
 
 class EventLog:
@@ -109,7 +104,7 @@ def grade_notebook(notebook, tests_dir, events_path, cell_timeout: float = 300.0
                         if out.get("output_type") == "error":
                             log.write(event="error", cell=cell, ename=out.get("ename", ""),
                                       evalue=str(out.get("evalue", ""))[:500])
-                    for key in dict.fromkeys(REPORT_CALL.findall(_source(c))):
+                    for key in reported_keys(c):
                         test = tests_dir / f"{key}.py"
                         if test.is_file():
                             log.write(event="exercise", cell=cell, **_run_test(client, nbformat, key, test, cell))
