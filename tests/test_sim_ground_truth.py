@@ -15,8 +15,8 @@ import math
 import numpy as np
 import pytest
 
+from flight_helpers import Sideways
 from vs_lib import sim
-from vs_lib.controllers.ground_truth import GroundTruthController
 from vs_lib.model.camera import Camera
 from vs_lib.model.features import FeatureRows
 from vs_lib.model.geometry import rotation_wb
@@ -263,20 +263,6 @@ def test_mission_ground_truth_equals_the_per_tick_views(controller):
     _assert_log_truth_is_per_tick(sc, res)
 
 
-class _Sideways:
-    """Flies the ground-truth controller's command plus 1.5 m/s to the left: the pipe leaves the image."""
-
-    name = "sideways"
-
-    def reset(self, scenario):
-        self._truth = GroundTruthController()
-        self._truth.reset(scenario)
-
-    def update(self, t, meas, image):
-        cmd = self._truth.update(t, meas, image)
-        return dataclasses.replace(cmd, v=cmd.v + np.array([0.0, 1.5, 0.0]))
-
-
 @pytest.fixture(scope="module")
 def short_sim():
     pipe = Pipeline.from_segments([Segment(length=6.0), Segment(length=6.0, turn_deg=20.0, slope_deg=5.0)], D=1.5)
@@ -287,7 +273,7 @@ def test_a_lost_pipe_is_noticed_within_a_frame_period(short_sim):
     """The "pipe lost" clock runs on the captures: at most one frame period (+ a physics step) late."""
     camera_hz, timeout = 5.0, 0.5
     sc = short_sim.replace(lost_timeout_s=timeout, camera_sensor=CameraSensorParams(rate_hz=camera_hz))
-    res = sim.run(sc, _Sideways(), seed=0)
+    res = sim.run(sc, Sideways(), seed=0)
     log = res.log
     assert res.metrics["failure_reason"] == sim.LOST
     assert {_STATUS_CODE[FULL], _STATUS_CODE[PARTIAL]} <= set(log.view_status.tolist())

@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from flight_helpers import Sideways
 from vs_lib import sim, world
 from vs_lib.sensing.sensors import CameraSensorParams, StateSensorParams
 from vs_lib.sim import scenarios
@@ -76,23 +77,8 @@ def test_a_crash_is_a_reported_failure(short_sim):
     assert m["sim_time_s"] < 2.0
 
 
-class _Sideways:
-    """Flies sideways off the pipe at 1.5 m/s."""
-
-    name = "sideways"
-
-    def reset(self, scenario):
-        from vs_lib.controllers.ground_truth import GroundTruthController
-        self._truth = GroundTruthController()
-        self._truth.reset(scenario)
-
-    def update(self, t, meas, image):
-        cmd = self._truth.update(t, meas, image)
-        return dataclasses.replace(cmd, v=cmd.v + np.array([0.0, 1.5, 0.0]))
-
-
 def test_losing_the_pipe_is_a_reported_failure(short_sim):
-    m = sim.run(short_sim.replace(lost_timeout_s=0.5), _Sideways(), seed=0).metrics
+    m = sim.run(short_sim.replace(lost_timeout_s=0.5), Sideways(), seed=0).metrics
     assert not m["success"]
     assert m["failure_reason"] in (sim.LOST, sim.LEFT_PIPE)
 
