@@ -182,7 +182,8 @@ def test_image_without_pipe_is_flagged(track, cam):
     for k in range(N_GARBAGE):
         s = float(rng.uniform(2.0, track.length - 2.0))
         p, R = pose(track, cam, s, lateral=8.0, yaw=float(rng.uniform(-0.5, 0.5)))
-        params = RenderParams(texture_seed=k, texture_contrast=float(rng.uniform(0.2, 0.6)),
+        # four ground textures, five images each (a new texture is a 2048^2 FFT filter: about 1 s), at 20 places
+        params = RenderParams(texture_seed=k // 5, texture_contrast=float(rng.uniform(0.2, 0.6)),
                               noise_std=float(rng.choice([0.0, 0.05, 0.1])))
         img = render(cam, p, R, track, s, params, rng)
         dets.append(detect(img, cam, rows, track.D, rng=rng))

@@ -123,7 +123,8 @@ def graded_class(released, tmp_path_factory):
                                              "depth-from-width": _cell(DEPTH_NO_FOCAL, "depth-from-width")}),
         "dee_raises_exits_copies": _trimmed(ag, replace={"line-feature": _cell(LINE_FROM_LIBRARY, "line-feature")},
                                             insert_after={"line-feature": "raise RuntimeError('my own bug')\n"}),
-        "eve_loops": _trimmed(ag, insert_after={"line-feature": "while True:\n    pass"}),
+        # an endless loop that waits instead of spinning: the same timeout, without taking a core from the others
+        "eve_loops": _trimmed(ag, insert_after={"line-feature": "import time\nwhile True:\n    time.sleep(0.05)"}),
         "gus_kills_kernel": _trimmed(ag, insert_after={"line-feature": "import os\nos._exit(1)"}),
     }
     dee = students["dee_raises_exits_copies"]["cells"]
