@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from vs_lib.controllers import compile_cache
+from vs_lib.model import compile_cache
 from vs_lib.controllers.ocp import LeastSquaresOcp, OcpOptions
 
 

@@ -17,16 +17,18 @@ import copy
 import math
 import pickle
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from vs_lib import model, sim
 from vs_lib.controllers import make_controller
 from vs_lib.estimation import eskf
+from vs_lib.estimation import eskf_function as F
 from vs_lib.estimation.eskf import CHI, D, NX_BAR, NY, THETA_MARGIN, V, ESKF, ESKFParams
 from vs_lib.estimation.feature_estimator import FeatureEstimator
 from vs_lib.estimation.health import HealthParams, filter_problem, pseudo_measurement_nis
-from vs_lib.model import state as S
+from vs_lib.model import compile_cache
 from vs_lib.model.camera import Camera
 from vs_lib.model.features import FeatureRows, points_from_chi
 from vs_lib.sim import scenarios
@@ -123,10 +125,13 @@ PARAMS = {"as-printed": ESKFParams(), "bai": ESKFParams(variant="bai"), "authors
           "step-scaled": ESKFParams.step_scaled(0.01, 1 / 15)}
 
 
+@pytest.mark.parametrize("compile_step", [None, False], ids=["compiled", "casadi-vm"])
 @pytest.mark.parametrize("name", list(PARAMS))
-def test_the_fast_step_equals_the_reference(name):
+def test_the_fast_step_equals_the_reference(name, compile_step):
     cam, rows = _setup()
-    fast, ref = ESKF(PARAMS[name], cam, MASS, rows), ReferenceESKF(PARAMS[name], cam, MASS, rows)
+    fast, ref = ESKF(PARAMS[name], cam, MASS, rows, compile_step), ReferenceESKF(PARAMS[name], cam, MASS, rows)
+    compiles = compile_step is None and compile_cache.find_compiler() is not None
+    assert fast.backend in (("compiled", "cached") if compiles else ("casadi-vm",))
     for f in (fast, ref):
         f.reset([math.pi / 2 + 0.05, 0.1], [0.5, 0.0, 0.1])
     handed_out = []
@@ -146,23 +151,24 @@ def test_the_fast_step_equals_the_reference(name):
             np.testing.assert_array_equal(a, kept)
 
 
-def test_the_fast_model_matrices_are_the_generated_ones():
-    """``J`` (Eq. 7-9) and ``A_bar``, ``B_bar``, ``c_bar`` (Eq. 14) as the work arrays hold them."""
+def test_the_step_functions_model_matrices_are_the_generated_ones():
+    """``J`` (Eq. 7-9) and ``A_bar``, ``B_bar``, ``c_bar`` (Eq. 14) as the step function builds them."""
     cam, rows = _setup()
     f = ESKF(ESKFParams(), cam, MASS, rows)
+    a, c = ca.SX.sym("a", F.N_A), ca.SX.sym("c", F.N_C)
+    matrices = ca.Function("matrices", [a, c], list(F.model_matrices(a, c)))
     rng = np.random.default_rng(3)
     for _ in range(100):
         eta = np.array([rng.normal(0, 0.3), rng.uniform(-0.5, 0.0), rng.normal(0, 0.3), rng.uniform(0.05, 0.5)])
         z, psi, ts = rng.uniform(0.5, 4.0, 2), rng.normal(0, 0.2, 3), float(rng.choice([0.01, rng.uniform(1e-3, 0.2)]))
-        J = f._jacobian(eta, z, psi)
+        av = np.zeros(F.N_A)
+        av[F.A_ETA:F.A_ETA + 4], av[F.A_Z:F.A_Z + 2], av[F.A_PSI:F.A_PSI + 3], av[F.A_TS] = eta, z, psi, ts
+        J, A, B, c_bar = (np.array(v) for v in matrices(av, f._c))
         J_ref = model.image_jacobian(eta, z, psi, cam)
-        np.testing.assert_array_equal(J, J_ref)            # the same expression on the same floats
-        f._discretize(J, psi, ts)
-        A, B, c = model.eskf_matrices(J_ref, psi, MASS, ts)
-        E = f._E                                           # [A_bar^T; B_bar^T; c_bar^T]
-        np.testing.assert_array_equal(E[:NX_BAR].T, A)
-        np.testing.assert_allclose(E[NX_BAR:NX_BAR + S.NU].T, B, rtol=1e-15, atol=1e-17)
-        np.testing.assert_array_equal(E[NX_BAR + S.NU], c)
+        np.testing.assert_array_equal(f._jacobian(eta, z, psi), J_ref)   # the same expression on the same floats
+        A_ref, B_ref, c_ref = model.eskf_matrices(J_ref, psi, MASS, ts)
+        for what, x, x_ref in (("J", J, J_ref), ("A", A, A_ref), ("B", B, B_ref), ("c", c_bar.ravel(), c_ref)):
+            _assert_close(x, x_ref, what)
 
 
 def test_the_predictor_jacobian_is_the_models():

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from vs_lib.controllers import compile_cache
+from vs_lib.model import compile_cache
 from vs_lib.controllers.ocp import OcpOptions
 from vs_lib.controllers.qp_riccati import BoxQpSolver, condense
 from vs_lib.controllers.vmpc import build_vmpc_ocp

@@ -50,7 +50,7 @@ import casadi as ca
 import numpy as np
 
 from vs_lib import validation as check
-from vs_lib.controllers.compile_cache import compiled, find_compiler, warn_no_compiler_once
+from vs_lib.model.compile_cache import compiled, find_compiler, warn_no_compiler_once
 from vs_lib.controllers.integrators import rk4
 from vs_lib.controllers.qp_riccati import (
     BLOCKS,
@@ -95,7 +95,7 @@ class OcpOptions:
         IPOPT's tolerance.
     compile_qp : bool or None
         Compile the RTI's functions to C with the system compiler, cached on disk
-        by source hash (:mod:`vs_lib.controllers.compile_cache`). None (default):
+        by source hash (:mod:`vs_lib.model.compile_cache`). None (default):
         compile when a C compiler is on the PATH; False: CasADi's virtual machine;
         True: compile, and warn when it cannot (the virtual machine is used then).
         RTI only.
@@ -301,7 +301,7 @@ class LeastSquaresOcp:
         terminal residual ``rN(x, p)`` with this OCP's constants and step.
     qp_data_backend : str
         How the RTI's functions are evaluated: ``"casadi-vm"``, or from
-        :func:`vs_lib.controllers.compile_cache.compiled` (``"compiled"``,
+        :func:`vs_lib.model.compile_cache.compiled` (``"compiled"``,
         ``"cached"``, ``"fallback: ..."``).
     n_qp_fallbacks : int
         QPs the first solver could not take (``riccati``: a bound was active).
@@ -412,7 +412,8 @@ class LeastSquaresOcp:
         w = self._w
         # [x_1 u_1 ... u_{N-1} x_N] moves to the front (x_N lands in the last stage's state); the
         # last step's entries [u_{N-1}, x_N] stay: the last input and the terminal state repeated
-        w[:-step] = w[step:].copy()
+        # (NumPy copies overlapping slices as if through a temporary)
+        w[:-step] = w[step:]
 
     def trajectory(self):
         """The stored solution as ``(X (N+1, nx), U (N, nu))``."""
@@ -498,7 +499,10 @@ class LeastSquaresOcp:
         self._costs_fresh = False
 
     def _rti_riccati(self, x0):
-        """``rti_iterations`` Riccati steps from the stored (shifted) plan; ``(w, iterations, status, ok)``."""
+        """``rti_iterations`` Riccati steps from the stored (shifted) plan; ``(w, iterations, status, ok)``.
+
+        ``w`` is the work array bound to the compiled function (:meth:`solve` copies it into the plan).
+        """
         w = self._w_in                 # the linearization point, bound to the compiled function
         w[:] = self._w
         self._x_init[:] = x0
@@ -516,7 +520,7 @@ class LeastSquaresOcp:
                 return self._w, 1, status, False
             w += dw
             self._costs_fresh = False
-        return w.copy(), self.options.rti_iterations, status, True
+        return w, self.options.rti_iterations, status, True
 
     def _bounded_step(self, w, x0):
         """The exact step of the QP with its input bounds: condensed, then DAQP (qrqp if DAQP fails)."""

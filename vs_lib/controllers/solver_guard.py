@@ -25,6 +25,7 @@ then the failsafe's hold, :mod:`vs_lib.controllers.failsafe`).
 
 from __future__ import annotations
 
+import math
 import time
 from typing import NamedTuple
 
@@ -86,6 +87,8 @@ class SolverGuard:
                                np.where(np.isfinite(self.u_ub), np.abs(self.u_ub), 0.0))
         scale = np.where(np.isfinite(span), span, np.maximum(1.0, finite_bound))
         self._tol = self.clamp_tol * scale
+        # the same as Python floats, for the per-solve checks (a NumPy call costs more than the check)
+        self._lb_list, self._ub_list, self._tol_list = self.u_lb.tolist(), self.u_ub.tolist(), self._tol.tolist()
         self.counts = dict.fromkeys(COUNTERS, 0)
 
     def _refuse(self, ocp, counter: str, reason: str, stats, wall_ms: float, reset: bool) -> GuardedSolve:
@@ -126,16 +129,21 @@ class SolverGuard:
             return self._refuse(ocp, "solver_not_success", f"solver status: {getattr(stats, 'status', '?')}",
                                 stats, wall, reset=False)
         u = np.asarray(u, float)
-        if u.shape != self.u_lb.shape or not np.all(np.isfinite(u)):
+        us = u.tolist() if u.shape == self.u_lb.shape else None      # the checks on nu Python floats
+        if us is None or not all(map(math.isfinite, us)):
             return self._refuse(ocp, "solver_non_finite", "solver returned a non-finite input", stats, wall,
                                 reset=True)
-        viol = np.maximum(self.u_lb - u, u - self.u_ub)
-        if np.any(viol > self._tol):
-            i = int(np.argmax(viol - self._tol))
-            return self._refuse(ocp, "solver_out_of_bounds",
-                                f"solver input {i} = {u[i]:.4g} outside its bounds [{self.u_lb[i]:.4g}, "
-                                f"{self.u_ub[i]:.4g}]", stats, wall, reset=True)
-        if np.any(viol > 0.0):
+        clamp = False
+        for ui, lo, hi, tol in zip(us, self._lb_list, self._ub_list, self._tol_list):
+            viol = max(lo - ui, ui - hi)       # the violation of the bound range, <= 0 inside
+            if viol > tol:
+                viol = np.maximum(self.u_lb - u, u - self.u_ub)
+                i = int(np.argmax(viol - self._tol))
+                return self._refuse(ocp, "solver_out_of_bounds",
+                                    f"solver input {i} = {u[i]:.4g} outside its bounds [{self.u_lb[i]:.4g}, "
+                                    f"{self.u_ub[i]:.4g}]", stats, wall, reset=True)
+            clamp = clamp or viol > 0.0
+        if clamp:
             self.counts["solver_clamped"] += 1
             u = np.clip(u, self.u_lb, self.u_ub)
         return GuardedSolve(u, stats, True, "", wall)

@@ -20,17 +20,14 @@ Layers:
   (Eq. 17), gates outliers by their innovation, and keeps the gain, the
   innovation and its NIS.
 
-:meth:`ESKF.step` is the fast path of the same Eq. (14)-(15), about three times
-faster than the readable functions (``benchmarks/eskf_speed.py``): work arrays
-allocated once per filter and written in place (``out=``), no ``np.eye``,
-``np.block`` or argument checks per step beyond what the model functions would
-refuse; ``J`` by the generated expression on Python floats; only the entries of
-``A_bar``, ``B_bar``, ``c`` that vary written; one solve of the 5x5 innovation
-matrix, shared by the filtered estimate and the predictor gain; the Joseph form
-as one product ``W Pi W^T``; ``P_filt``, ``K`` and the NIS worked out only when
-read. ``tests/test_eskf_fast.py`` checks it against :func:`eskf_step`,
-:func:`filtered_estimate`, :func:`vs_lib.model.image_jacobian` and
-:func:`vs_lib.model.eskf_matrices` (to 1e-12 of each array's largest entry,
+:meth:`ESKF.step` is the fast path of the same Eq. (14)-(15): the whole step
+(``J``, ``A_bar``, ``B_bar``, ``c_bar`` and Eq. 15) is one CasADi function,
+compiled to C when there is a compiler, called on arrays allocated once per
+filter (``vs_lib/estimation/eskf_function.py``); ``P_filt`` and the NIS are
+worked out only when read. ``benchmarks/eskf_speed.py`` measures it against the
+readable functions and ``tests/test_eskf_fast.py`` checks it against
+:func:`eskf_step`, :func:`filtered_estimate`, :func:`vs_lib.model.image_jacobian`
+and :func:`vs_lib.model.eskf_matrices` (to 1e-12 of each array's largest entry,
 covariances included, also on a replayed closed-loop mission). A change to
 Eq. (14) or (15) goes into both.
 
@@ -49,7 +46,8 @@ import math
 import numpy as np
 
 from vs_lib import validation as check
-from vs_lib.estimation.floatmodel import FLOATS, ImageJacobian, as_floats
+from vs_lib.estimation import eskf_function as F
+from vs_lib.estimation.floatmodel import FLOATS, ImageJacobian
 # ESKFParams and the tunings live in params.py; this module is where the filter is imported from
 from vs_lib.estimation.params import (GATE_CHI2_2DOF_999, TUNING_AS_PRINTED, TUNING_AUTHORS,  # noqa: F401
                                       TUNING_STEP_SCALED, TUNINGS, ESKFParams, tuning)
@@ -290,6 +288,9 @@ class ESKF:
     rows_y : (float, float)
         Normalized rows of ``eta1``, ``eta2`` (used to write ``J`` through the
         estimated ``chi`` when no fresh frame gives the points).
+    compile_step : bool or None
+        Compile the step function to C (:func:`vs_lib.estimation.eskf_function.step_function`):
+        None (default) when a C compiler is on the PATH, False: CasADi's virtual machine.
 
     Attributes
     ----------
@@ -303,13 +304,16 @@ class ESKF:
         The last predictor-form gain of Eq. (15).
     innovation : ndarray (5,)
         The last innovation ``y - C x_hat``.
+    backend : str
+        How the step function runs: ``"compiled"``, ``"cached"``, ``"casadi-vm"`` or ``"fallback: <why>"``.
 
     Every step binds these to new arrays: the filter never writes into an
     array it has handed out, only into its own work arrays.
     """
 
-    def __init__(self, params: ESKFParams, camera, mass: float, rows_y):
+    def __init__(self, params: ESKFParams, camera, mass: float, rows_y, compile_step: bool | None = None):
         self.params = params
+        self.compile_step = compile_step
         self.camera = camera
         self.mass = check.positive("ESKF", "mass", mass, unit="kg")
         self.rows_y = tuple(float(y) for y in rows_y)
@@ -321,72 +325,54 @@ class ESKF:
         self.x_hat = None
         self.P = None
         self._jacobian = ImageJacobian(camera)
-        self._init_work_arrays()
+        self._init_step_function()
         self._filt_of = None            # (P, L^T) of the last step, for P_filt
         self._P_filt = None
         self._K = None
         self._nis_of = None             # (P, R_k) of the last step, for nis
 
     #: Attributes that are views into the work arrays: not pickled or copied, but bound again.
-    _VIEWS = ("_A_bar_T", "_c_bar", "_At_ts", "_At_v_chi", "_At_Y", "_At_D", "_Bt_omega_chi", "_Bt_thrust",
-              "_xu1_x", "_xu1_u", "_WT_Y", "_WT_D", "_WT_AL", "_Pi_P")
+    #: Attributes bound to the step function's buffers: not pickled or copied, but bound again.
+    _BOUND = ("_step_buffer", "_step_call", "_a_x", "_a_P", "_a_y", "_a_u", "_a_rest")
 
-    def _init_work_arrays(self) -> None:
-        """The arrays :meth:`step` writes into (allocated once per filter).
+    def _init_step_function(self) -> None:
+        """The step function (:func:`vs_lib.estimation.eskf_function.step_function`) and its arrays.
 
-        Eq. (14): the transposed matrices are stacked as ``E = [A_bar^T; B_bar^T;
-        c_bar^T]`` (15, 10), so that ``A_bar x + B_bar u + c_bar = [x; u; 1] @ E``;
-        ``E`` starts as ``[I; 0; 0]`` and :meth:`_discretize` writes the entries
-        that vary. Kept transposed, ``A_bar``'s blocks of columns are blocks of
-        rows, contiguous, which NumPy writes fastest; ``W`` below is kept so too.
-        Eq. (15): ``W = [A + K C, A L, I]`` (10, 25) and, one for each ``R_k``,
-        ``Pi = blkdiag((1 + alpha) P / 2, R_k / 2, (q1 + Q2) / 2)`` (25, 25), so
-        that ``M = W Pi W^T`` (10, 10) gives the symmetrized Joseph form as ``M + M^T``.
+        The per-step input ``a`` and the output are allocated once per filter;
+        the constants ``c`` (mass, gravity, the camera's mounting, ``alpha``,
+        ``R0``, ``R1`` and ``q1 + Q2``) are written here, once.
         """
-        n, m, nu = NX_BAR, NY, S.NU
-        self._E = np.zeros((n + nu + 1, n))
-        np.fill_diagonal(self._E[:n], 1.0)
-        self._ts = None                                   # the ts that A_bar's and c_bar's ts entries hold
-        self._xu1 = np.zeros(n + nu + 1)                  # [x_filt; u; 1]
-        self._xu1[n + nu] = 1.0
-        inflate = 1.0 + self.alpha
-        self._R_inflated = {True: self.R0 / inflate, False: self.R1 / inflate}
-        self._S_k = np.empty((m, m))
-        self._W_T = np.zeros((2 * n + m, n))
-        self._W_T[n + m:] = np.eye(n)
         Q = _disturbance_term(self.Q1, self.alpha, self.params.variant) + self.Q2
-        self._Pi = {}
-        for fresh, R in ((True, self.R0), (False, self.R1)):
-            Pi = np.zeros((2 * n + m, 2 * n + m))
-            Pi[n:n + m, n:n + m] = 0.5 * R
-            Pi[n + m:, n + m:] = 0.5 * Q
-            self._Pi[fresh] = Pi
-        self._half_inflate = np.array(0.5 * inflate)      # 0-d: a Python float would be converted on each use
-        self._PiW = np.empty((2 * n + m, n))
-        self._M = np.empty((n, n))
-        self._Le = np.empty(n)
-        self._bind_views()
+        self._c = np.concatenate(([self.mass, GRAVITY], np.ravel(self.camera.R_BC), np.ravel(self.camera.t_BC),
+                                  [self.alpha], self.R0.ravel(), self.R1.ravel(), Q.ravel())).astype(float)
+        if self._c.shape != (F.N_C,):
+            raise ValueError(f"ESKF: the camera's R_BC must be (3, 3) and t_BC (3,), got {self.camera.R_BC!r}, "
+                             f"{self.camera.t_BC!r}")
+        self._a = np.zeros(F.N_A)
+        self._a_out = np.zeros(F.N_OUT)
+        self._step_fun, self.backend = F.step_function(self.compile_step)
+        self._bind_step_function()
 
-    def _bind_views(self) -> None:
-        """The views of the work arrays that :meth:`step` writes through (:data:`_VIEWS`)."""
-        n, m, nu = NX_BAR, NY, S.NU
-        self._A_bar_T = At = self._E[:n]
-        Bt, self._c_bar = self._E[n:n + nu], self._E[n + nu]
-        self._At_ts, self._At_v_chi = At[D, Y], At[V, CHI]      # ts I, ts J_v^T
-        self._At_Y, self._At_D = At[Y], At[D]
-        self._Bt_omega_chi, self._Bt_thrust = Bt[S.OMEGA, CHI], Bt[S.C, V]
-        self._xu1_x, self._xu1_u = self._xu1[:n], self._xu1[n:n + nu]
-        WT = self._W_T
-        self._WT_Y, self._WT_D, self._WT_AL = WT[Y], WT[D], WT[n:n + m]
-        self._Pi_P = {fresh: Pi[:n, :n] for fresh, Pi in self._Pi.items()}
+    def _bind_step_function(self) -> None:
+        """Bind the arrays of :meth:`_init_step_function` to a buffer of the step function (:data:`_BOUND`)."""
+        buf, self._step_call = self._step_fun.buffer()
+        buf.set_arg(0, memoryview(self._a))
+        buf.set_arg(1, memoryview(self._c))
+        buf.set_res(0, memoryview(self._a_out))
+        self._step_buffer = buf
+        a = self._a
+        self._a_x, self._a_y, self._a_u = a[F.A_X:F.A_P], a[F.A_Y:F.A_U], a[F.A_U:F.A_ETA]
+        self._a_P = a[F.A_P:F.A_Y].reshape(NX_BAR, NX_BAR)
+        self._a_rest = a[F.A_ETA:]
 
     def __getstate__(self) -> dict:
-        # a pickled or copied view would no longer write into its array: leave the views out, bind them again
-        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+        # a CasADi buffer is not pickled, and a copied view would no longer write into its array: bind again
+        return {k: v for k, v in self.__dict__.items() if k not in self._BOUND and k != "_step_fun"}
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
-        self._bind_views()
+        self._step_fun, _ = F.step_function(self.compile_step)
+        self._bind_step_function()
 
     def reset(self, chi0, v0) -> None:
         """Start from a first feature and velocity, ``d_hat = 0``, ``P = P0``."""
@@ -415,17 +401,12 @@ class ESKF:
 
     @property
     def K(self) -> np.ndarray | None:
-        """The predictor-form gain (10, 5) of the last step, ``K = -A L`` (zero after :meth:`reset`, None before).
-
-        Worked out on the first read after a step (the filter itself does not use it).
-        """
-        if self._K is None and self._filt_of is not None:
-            self._K = np.negative(self._WT_AL.T)
+        """The predictor-form gain (10, 5) of the last step, ``K = -A L`` (zero after :meth:`reset`, None before)."""
         return self._K
 
     @property
     def P_filt(self) -> np.ndarray | None:
-        """Covariance (10, 10) of :attr:`x_filt`: ``(1 + alpha) (P - L C P)`` of the last step (see :meth:`_update`).
+        """Covariance (10, 10) of :attr:`x_filt`: ``(1 + alpha) (P - L C P)`` of the last step (see :meth:`step`).
 
         Worked out on the first read after a step (the filter itself does not use it); None before :meth:`reset`.
         """
@@ -510,8 +491,20 @@ class ESKF:
             eta = self._points_of_estimate()
         if not (type(ts) is float and 0.0 < ts < math.inf):
             ts = check.positive("", "ts", ts, unit="s", what="a finite sampling time")
-        self._discretize(self._jacobian(eta, z, psi), psi, ts)
-        self._update(y, u, bool(fresh))
+        e, zz, p = self._jacobian.arguments(eta, z, psi)
+        P = self.P
+        self._a_x[...] = self.x_hat
+        self._a_P[...] = P
+        self._a_y[...] = y
+        self._a_u[...] = u
+        self._a_rest[...] = [*e, *zz, *p, ts, 1.0 if fresh else 0.0]
+        self._step_call()
+        out = self._a_out.copy()              # one new array a step, the attributes views of it
+        self.x_hat, self.P = out[F.O_X:F.O_P], out[F.O_P:F.O_XF].reshape(NX_BAR, NX_BAR)
+        self.x_filt, self.innovation = out[F.O_XF:F.O_E], out[F.O_E:F.O_LT]
+        self._K = out[F.O_K:].reshape(NX_BAR, NY)
+        self._filt_of, self._P_filt = (P, out[F.O_LT:F.O_K].reshape(NY, NX_BAR)), None
+        self._nis_of = (P, self.R0 if fresh else self.R1)
         return self.x_hat
 
     def _points_of_estimate(self) -> list:
@@ -521,57 +514,3 @@ class ESKF:
         if not math.isfinite(theta + r):
             points_from_chi((theta, r), *self.rows_y)     # raises, naming the estimate
         return gen.points_from_chi(theta, r, *self.rows_y, xp=FLOATS)
-
-    def _discretize(self, J, psi, ts: float) -> None:
-        """``A_bar`` (10, 10), ``B_bar`` (10, 4), ``c_bar`` (10,) of Eq. (14) into the work arrays.
-
-        ``J`` (2, 6), ``psi = (phi, beta, alpha)`` (rad), ``ts`` (s).
-        ``A_bar = [[I + ts A_s, ts I], [0, I]]``, ``B_bar = [ts B_s; 0]``,
-        ``c_bar = [ts G g_z; 0]`` (:func:`vs_lib.derivation.symbolic.eskf_discretization`)
-        where ``A_s``, ``B_s`` of Eq. (12)-(13) are zero but for ``J`` in the
-        ``chi`` rows and the thrust direction ``R_WB e3 / m`` in the ``v`` rows:
-        only those entries are written, and the ones of ``ts`` when it changes
-        (with the block of ``A_bar`` that ``W`` shares, see :meth:`_init_work_arrays`).
-        The same numbers as :func:`vs_lib.model.eskf_matrices` (``tests/test_eskf_fast.py``).
-        """
-        if ts != self._ts:
-            np.fill_diagonal(self._At_ts, ts)
-            self._WT_D[...] = self._At_D
-            self._c_bar[S.VZ] = -GRAVITY * ts
-            self._ts = ts
-        J_ts = J * ts
-        self._At_v_chi[...] = J_ts[:, S.NU_V].T
-        self._Bt_omega_chi[...] = J_ts[:, S.NU_OMEGA].T
-        k = ts / self.mass
-        self._Bt_thrust[...] = [k * row[BODY_Z] for row in gen.rotation_wb(*as_floats(psi, 3), xp=FLOATS)]
-
-    def _update(self, y, u, fresh: bool) -> None:
-        """Eq. (15) from ``x_hat``, ``P`` and the work arrays' ``A_bar``, ``B_bar``, ``c_bar``.
-
-        With ``C = [I5 0]``, ``alpha`` and ``R = R_k``, one solve gives
-        ``L = P C^T (C P C^T + R / (1 + alpha))^-1`` (10, 5), the gain of the
-        inflated prior ``(1 + alpha) P``. Then the filtered estimate
-        ``x_filt = x_hat + L e`` (``e = y - C x_hat``; ``P_filt = (1 + alpha) (P - L C P)``),
-        the predictor gain ``K = -A L`` and ``x_hat+ = A x_filt + B u + c``
-        (= ``A x_hat + B u + c - K e`` of :func:`eskf_step`), and the Joseph form
-        ``P+ = (1 + alpha) (A + K C) P (A + K C)^T + K R K^T + q1 + Q2``,
-        symmetrized, as ``M + M^T`` with ``M = W Pi W^T`` (:meth:`_init_work_arrays`).
-        ``P_filt``, ``K`` and the NIS are worked out only when read.
-        """
-        x, P, At, WT = self.x_hat, self.P, self._A_bar_T, self._W_T
-        Pi = self._Pi[fresh]
-        e = np.subtract(y, x[Y])                                            # innovation (5,)
-        S_k = np.add(P[Y, Y], self._R_inflated[fresh], out=self._S_k)      # C P C^T + R / (1 + alpha)
-        Lt = np.linalg.solve(S_k, P[:, Y].T)                                # L^T (5, 10)
-        x_filt = np.add(x, np.dot(e, Lt, out=self._Le), out=self._xu1_x)
-        self._xu1_u[...] = u
-        AL_T = np.dot(Lt, At, out=self._WT_AL)                             # (A L)^T = -K^T
-        np.subtract(self._At_Y, AL_T, out=self._WT_Y)                       # (A + K C)^T
-        np.multiply(P, self._half_inflate, out=self._Pi_P[fresh])
-        M = np.dot(WT.T, np.dot(Pi, WT, out=self._PiW), out=self._M)
-        self.innovation = e
-        self.x_filt = x_filt.copy()
-        self.x_hat = np.dot(self._xu1, self._E)                            # A x_filt + B u + c
-        self.P = M + M.T
-        self._filt_of, self._P_filt, self._K = (P, Lt), None, None
-        self._nis_of = (P, self.R0 if fresh else self.R1)

@@ -70,12 +70,17 @@ class ImageJacobian:
 
         ``psi`` (3,) is the attitude, rad.
         """
+        (x1, y1, x2, y2), (z1, z2), p = self.arguments(eta, z, psi)
+        return np.array(gen.image_jacobian(x1, y1, x2, y2, z1, z2, *p, self._R_BC, self._t_BC, xp=FLOATS))
+
+    def arguments(self, eta, z, psi) -> tuple[list, list, list]:
+        """``eta`` (4,), ``z`` (2,) and ``psi`` (3,) as lists of Python floats, checked as
+        :func:`vs_lib.model.image_jacobian` checks them (which raises, naming the problem, for what fails)."""
         e, zz, p = as_floats(eta, S.NETA), as_floats(z, 2), as_floats(psi, 3)
         if e is not None and zz is not None and p is not None:
-            x1, y1, x2, y2 = e
             z1, z2 = zz
             if (math.isfinite(sum(e) + z1 + z2 + sum(p)) and z1 > 0.0 and z2 > 0.0
-                    and abs(y2 - y1) >= MIN_ROW_GAP):
-                return np.array(gen.image_jacobian(x1, y1, x2, y2, z1, z2, *p, self._R_BC, self._t_BC,
-                                                   xp=FLOATS))
-        return model.image_jacobian(eta, z, psi, self.camera)
+                    and abs(e[3] - e[1]) >= MIN_ROW_GAP):
+                return e, zz, p
+        model.image_jacobian(eta, z, psi, self.camera)       # raises, naming the argument
+        return [np.asarray(a, dtype=float).ravel().tolist() for a in (eta, z, psi)]

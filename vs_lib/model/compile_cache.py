@@ -54,7 +54,7 @@ def warn_no_compiler_once() -> None:
     """Warn once per process that the MPCs' real-time iterations run on CasADi's virtual machine (no C compiler)."""
     if not _WARNED_NO_COMPILER:
         _WARNED_NO_COMPILER.append(True)
-        warnings.warn("vs_lib.controllers.compile_cache: no C compiler on the PATH (set CC): the MPCs' real-time "
+        warnings.warn("vs_lib.model.compile_cache: no C compiler on the PATH (set CC): the MPCs' real-time "
                       "iterations run on CasADi's virtual machine, about 6 times slower", RuntimeWarning, stacklevel=3)
 
 
@@ -137,6 +137,6 @@ def compiled(fun: ca.Function, flags=DEFAULT_FLAGS, timeout_s: float = 600.0) ->
     except (OSError, RuntimeError, subprocess.SubprocessError) as exc:
         detail = getattr(exc, "stderr", b"") or b""
         reason = f"{type(exc).__name__}: {exc}" + (f" ({detail.decode(errors='replace')[:200]})" if detail else "")
-        warnings.warn(f"vs_lib.controllers.compile_cache: using CasADi's virtual machine for {fun.name()}: {reason}", RuntimeWarning,
+        warnings.warn(f"vs_lib.model.compile_cache: using CasADi's virtual machine for {fun.name()}: {reason}", RuntimeWarning,
                       stacklevel=2)
         return fun, f"fallback: {reason}"
