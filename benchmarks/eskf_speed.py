@@ -1,6 +1,6 @@
 """Speed of one ESKF step (vs_lib.estimation.eskf): the readable reference against the filter's fast path.
 
-Run: ``python benchmarks/eskf_speed.py [--steps 5000] [--repeats 5] [--seed 0] [--clock wall|cpu] [--block 1]``.
+Run: ``python benchmarks/eskf_speed.py [--steps 5000] [--repeats 5] [--seed 0] [--clock wall|cpu] [--block 1] [--vm]``.
 
 Both filters see the same seeded inputs, shaped like ESKF-PRE's at 100 Hz (a
 fresh frame every 7th step, as at 15 Hz, and a predicted feature between), and
@@ -18,7 +18,8 @@ quantiles) over ``repeats`` passes, and the ratio of the medians:
   :func:`~vs_lib.estimation.eskf.filtered_estimate`, the NIS, and Eq. (15) by
   :func:`~vs_lib.estimation.eskf.eskf_step`, the last two without their
   argument checks (as the filter always called them);
-* ``fast``: :meth:`vs_lib.estimation.ESKF.step`.
+* ``fast``: :meth:`vs_lib.estimation.ESKF.step` (its step function compiled, or with ``--vm`` on
+  CasADi's virtual machine).
 
 It also prints the largest relative difference of the two filters' ``x_hat``,
 ``P``, ``x_filt`` and ``P_filt`` over the run (``tests/test_eskf_fast.py``
@@ -90,17 +91,19 @@ def _rel(a, b) -> float:
     return float(np.abs(np.asarray(a) - np.asarray(b)).max() / max(np.abs(np.asarray(b)).max(), 1e-300))
 
 
-def run(steps: int, repeats: int, seed: int, clock=time.perf_counter, block: int = 1):
+def run(steps: int, repeats: int, seed: int, clock=time.perf_counter, block: int = 1, compile_step=None):
     """Per-step times (s) of the reference and the fast step, and their largest relative difference.
 
-    The two alternate in blocks of ``block`` consecutive steps (1: step by step).
+    The two alternate in blocks of ``block`` consecutive steps (1: step by step); ``compile_step``
+    is the fast filter's (:class:`vs_lib.estimation.ESKF`: None compiles when it can, False runs
+    the step function on CasADi's virtual machine).
     """
     cam = Camera.paper_sim()
     rows = FeatureRows.for_camera(cam).normalized(cam)
     seq = inputs(steps, rows, seed)
     t_ref, t_fast, worst = [], [], 0.0
     for _ in range(repeats):
-        ref, fast = (eskf.ESKF(eskf.ESKFParams(), cam, MASS, rows) for _ in range(2))
+        ref, fast = (eskf.ESKF(eskf.ESKFParams(), cam, MASS, rows, compile_step) for _ in range(2))
         for f in (ref, fast):
             f.reset(seq[0][0][eskf.CHI], seq[0][0][eskf.V])
         for i in range(0, steps, block):
@@ -117,7 +120,7 @@ def run(steps: int, repeats: int, seed: int, clock=time.perf_counter, block: int
             t_fast.append((t2 - t1) / len(chunk))
             worst = max(worst, _rel(fast.x_hat, out[0]), _rel(fast.P, out[1]), _rel(fast.x_filt, out[3]),
                         _rel(fast.P_filt, out[4]))
-    return t_ref, t_fast, worst
+    return t_ref, t_fast, worst, fast.backend
 
 
 def main(argv=None) -> None:
@@ -129,13 +132,15 @@ def main(argv=None) -> None:
                     help="wall: time.perf_counter; cpu: this thread's CPU time (steadier on a busy machine)")
     ap.add_argument("--block", type=int, default=1,
                     help="consecutive steps of one kind between switches (1: interleaved step by step)")
+    ap.add_argument("--vm", action="store_true", help="the fast step on CasADi's virtual machine (no C compiler)")
     args = ap.parse_args(argv)
     clock = CLOCKS[args.clock]
-    run(200, 1, args.seed, clock, args.block)                    # warm-up
-    t_ref, t_fast, worst = run(args.steps, args.repeats, args.seed, clock, args.block)
+    compile_step = False if args.vm else None
+    run(200, 1, args.seed, clock, args.block, compile_step)                    # warm-up
+    t_ref, t_fast, worst, backend = run(args.steps, args.repeats, args.seed, clock, args.block, compile_step)
     order = "interleaved step by step" if args.block == 1 else f"alternating blocks of {args.block} steps"
     print(f"ESKF step, {args.steps} steps x {args.repeats} passes (1 fresh frame in {FRAME_EVERY}), "
-          f"{order}, {args.clock} clock")
+          f"{order}, {args.clock} clock; the fast step's function: {backend}")
     print(f"{'step':<10} {'median':>10} {'p10':>10} {'p90':>10}")
     for name, ts in (("reference", t_ref), ("fast", t_fast)):
         q = statistics.quantiles(ts, n=10)

@@ -77,6 +77,9 @@ from vs_lib.model import state as S
 from vs_lib.model.unified import GRAVITY
 from vs_lib.vehicle.commands import CtbrCommand, VelocityCommand
 
+#: The diagnostics' keys of the estimated disturbance's entries.
+_D_HAT_KEYS = tuple(f"d_hat_{i}" for i in range(5))
+
 
 def build_vmpc_ocp(params: VMPCParams, scenario) -> LeastSquaresOcp:
     """The VMPC's OCP for a scenario's camera, rows and mass.
@@ -215,9 +218,9 @@ class VMPCController:
                "solve_ok": float(s.success) if s else nan, "cost": s.cost if s else nan,
                "stage_cost": self._stage_cost}
         # the same keys on every tick (the runner fixes the logged keys at the first tick, before any frame)
-        out.update({"chi_hat_theta": e.chi[0] if e is not None else nan,
-                    "chi_hat_r": e.chi[1] if e is not None else nan,
-                    **{f"d_hat_{i}": e.d_hat[i] if e is not None else nan for i in range(5)},
+        theta, r = e.chi.tolist() if e is not None else (nan, nan)
+        out.update({"chi_hat_theta": theta, "chi_hat_r": r,
+                    **dict(zip(_D_HAT_KEYS, e.d_hat.tolist() if e is not None else (nan,) * 5)),
                     "failsafe_mode": self.failsafe.mode_code})
         return out
 

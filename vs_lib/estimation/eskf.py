@@ -331,7 +331,6 @@ class ESKF:
         self._K = None
         self._nis_of = None             # (P, R_k) of the last step, for nis
 
-    #: Attributes that are views into the work arrays: not pickled or copied, but bound again.
     #: Attributes bound to the step function's buffers: not pickled or copied, but bound again.
     _BOUND = ("_step_buffer", "_step_call", "_a_x", "_a_P", "_a_y", "_a_u", "_a_rest")
 
