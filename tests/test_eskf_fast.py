@@ -151,6 +151,16 @@ def test_the_fast_step_equals_the_reference(name, compile_step):
             np.testing.assert_array_equal(a, kept)
 
 
+def test_without_a_compiler_the_step_runs_on_the_virtual_machine(monkeypatch):
+    monkeypatch.setattr(F, "find_compiler", lambda: None)
+    cam, rows = _setup()
+    f = ESKF(ESKFParams(), cam, MASS, rows)
+    assert f.backend == "casadi-vm"
+    f.reset([math.pi / 2, 0.0], [0.5, 0.0, 0.0])
+    (ts, y, u, psi, eta, z, fresh), = _step_inputs(np.random.default_rng(1), 1, rows)
+    assert np.all(np.isfinite(f.step(ts, y, u, psi, eta=eta, z=z, fresh=fresh)))
+
+
 def test_the_step_functions_model_matrices_are_the_generated_ones():
     """``J`` (Eq. 7-9) and ``A_bar``, ``B_bar``, ``c_bar`` (Eq. 14) as the step function builds them."""
     cam, rows = _setup()
