@@ -1,5 +1,5 @@
 """Validation where a track or a field path enters: the pipeline's geometry (vs_lib.world.pipeline, checked by
-vs_lib.world.centreline) and the field paths of the widget panels (vs_lib.widgets.panel).
+vs_lib.world.centreline, vs_lib.world.track_checks) and the field paths of the widget panels (vs_lib.widgets.panel).
 
 * Non-finite lengths, angles, slopes and diameters are refused naming the field and the value.
 * A bend tighter than D/2 (3D or plan-view radius of the axis, also in a slope ramp) is refused naming the
@@ -21,7 +21,7 @@ import pytest
 
 from vs_lib.sim import scenarios
 from vs_lib.widgets.panel import get_path, replace_path, replace_paths
-from vs_lib.world import centreline
+from vs_lib.world import centreline, track_checks
 from vs_lib.world.pipeline import Pipeline, Segment
 
 NAN, INF = float("nan"), float("inf")
@@ -126,7 +126,7 @@ def test_bend_radii_match_the_sampled_curvature():
             Segment(length=6.0, slope_deg=-10.0), Segment(length=3.0, turn_deg=-70.0),
             Segment(length=2.5, turn_deg=20.0, slope_deg=12.0)]
     pipe = Pipeline.from_segments(segs, D=1.0, ds=0.005)
-    a, b, radius, ramp = centreline.bend_radii(pipe._axis)
+    a, b, radius, ramp = track_checks.bend_radii(pipe._axis)
     assert np.all(b > a) and a[0] == 0.0 and b[-1] == pytest.approx(pipe.length)
     t = pipe.tangents
     h = pipe.sample_spacing
@@ -207,11 +207,11 @@ def test_plan_overlap_agrees_with_all_pairs():
         cases.append((_axis(segs, 1.5), 1.5))
     outcomes = set()
     for axis, D in cases:
-        _, x, y, sigma = centreline.plan_points(axis, D / 8)
+        _, x, y, sigma = track_checks.plan_points(axis, D / 8)
         gap = 0.5 * math.pi * D
         d = np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :])
         d[(sigma[None, :] - sigma[:, None]) <= gap] = np.inf
-        hit = centreline.plan_overlap(x, y, sigma, D, gap)
+        hit = track_checks.plan_overlap(x, y, sigma, D, gap)
         outcomes.add(hit is None)
         if d.min() < D:
             assert hit is not None and hit[2] == pytest.approx(d.min()) and d[hit[0], hit[1]] == hit[2]

@@ -11,6 +11,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from vs_lib.plots import world
+from vs_lib.world import centreline
 from vs_lib.world.pipeline import BELOW_GROUND, BELOW_PIPE_TOP, Pipeline, Segment
 
 MIXED = [Segment(length=5.0), Segment(length=4.0, turn_deg=40.0, slope_deg=5.0),
@@ -127,7 +128,7 @@ def test_point_at_vectorised_matches_scalar_and_clips(mixed):
     assert np.allclose(vec, [mixed.point_at(x) for x in s])
     assert np.allclose(vec[0], mixed.points[0]) and np.allclose(vec[-1], mixed.points[-1])
     assert np.allclose(mixed.point_at(mixed.s), mixed.points, atol=1e-12)
-    assert np.allclose([mixed._point1(x) for x in mixed.s[::7]], mixed.points[::7], atol=1e-12)
+    assert np.allclose([centreline.point1(mixed._axis, x) for x in mixed.s[::7]], mixed.points[::7], atol=1e-12)
     assert mixed.points.flags.writeable is False and mixed.tangents.flags.writeable is False
 
 

@@ -99,13 +99,18 @@ def _controller_error(exc: Exception) -> str:
     return f"{CONTROLLER_ERROR}: {type(exc).__name__}: {exc}"
 
 
-def _all_finite(*arrays: np.ndarray) -> bool:
-    """True when every entry of the arrays is finite.
+def _all_finite(*vectors) -> bool:
+    """True when every entry of the float sequences is finite (``math.isfinite`` on each).
 
-    ``math.isfinite`` on the arrays' floats: the same answer as ``np.isfinite(a).all()`` for each,
-    about a fifth of the cost for the few small arrays of one tick (a 3-vector or a 3x3 matrix).
+    The plant's state as plain floats (:meth:`~vs_lib.vehicle.Plant.state_floats`: three 3-tuples and
+    the rows of ``R``): the same answer as ``np.isfinite(a).all()`` on the arrays, without building them.
     """
-    return all(math.isfinite(x) for arr in arrays for x in np.asarray(arr, dtype=float).ravel().tolist())
+    isfinite = math.isfinite
+    for vec in vectors:
+        for x in vec:
+            if not isfinite(x):
+                return False
+    return True
 
 
 def _wrap(a: float) -> float:
@@ -331,28 +336,31 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
         t = phys_step * dt_phys
         if progress is not None and k % ticks_per_report == 0:
             progress(t, sc.t_max)
-        p, v, R, omega, psi = quad.p, quad.v, quad.R, quad.omega, quad.psi
+        # the state as floats (p, v, omega 3-tuples, R nested rows): the values of quad.p, .v, .omega, .R
+        p_f, v_f, R_f, omega_f = quad.state_floats()
+        psi = quad.psi
         # ---- log the truth
         log.t[k] = t
-        log.p[k], log.v[k], log.psi[k], log.omega[k] = p, v, psi, omega
+        log.p[k], log.v[k], log.psi[k], log.omega[k] = p_f, v_f, psi, omega_f
         if setup_failure is not None:
             failure = setup_failure
             break
-        if not _all_finite(p, v, omega, R):
+        if not _all_finite(p_f, v_f, omega_f, *R_f):
             failure = NON_FINITE_STATE
             break
-        s, q_axis, tangent, _dist = pipe.nearest(p, s_hint)
+        p = np.array(p_f)
+        s, q_axis, tangent, _dist = pipe.nearest_floats(p, s_hint)
         s_hint = s
-        R_ticks[k] = R
+        R_ticks[k] = R_f
         n_viewed = k + 1
         log.s[k] = s
-        rel_x, rel_y, rel_z = (p - q_axis).tolist()
+        rel_x, rel_y, rel_z = p_f[0] - q_axis[0], p_f[1] - q_axis[1], p_f[2] - q_axis[2]
         th = math.atan2(tangent[1], tangent[0])
         lateral = -math.sin(th) * rel_x + math.cos(th) * rel_y
         log.lateral[k] = lateral
         log.height[k] = rel_z
         # ---- end of mission?
-        reason = pipe.collision(p)
+        reason = pipe.collision(p, s_hint=s)       # the terrain of the local branch, under p
         if reason is not None:
             failure = f"{CRASH} ({reason})"
             break
@@ -372,9 +380,9 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
             failure = TIMEOUT
             break
         # ---- sensing and control
-        meas = state_sensor.measure(t, p, v, psi, omega)
+        meas = state_sensor.measure(t, p_f, v_f, psi, omega_f)
         if t >= next_capture - 1e-9:       # a frame captured on the tick itself can arrive at once
-            capture(t, p, R, s)
+            capture(t, p, np.array(R_f), s)
             next_capture += cam_period
         img = cam_sensor.deliver(t)
         if img is not None:
@@ -418,8 +426,8 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
                 tp = phys_step * dt_phys
                 if vel_cmd is not None and phys_step % n_ap == 0:
                     qp, qv, qR, qw = quad.state_floats()
-                    c_cmd, w_cmd = autopilot.command(vel_cmd.v, vel_cmd.yaw_rate, p=qp, v=qv, R=np.array(qR),
-                                                     omega=qw, dt=n_ap * dt_phys)
+                    c_cmd, w_cmd = autopilot.command(vel_cmd.v, vel_cmd.yaw_rate, p=qp, v=qv, R=qR, omega=qw,
+                                                     dt=n_ap * dt_phys)
                 if i_sub > 0 and tp >= next_capture - 1e-9:
                     capture(tp, quad.p, quad.R, s)
                     next_capture += cam_period

@@ -15,9 +15,9 @@ module docstring) and calls the functions here:
 * :func:`closest` finds the closest point of the axis to a point, in 3D or in
   the ground plane: the closest sample, the two chords that meet there, and
   Newton steps on the smooth centreline (:func:`refine`).
-* :func:`check_track` refuses a track whose pipe folds in a bend (radius of
-  curvature below ``D/2``, :func:`bend_radii`) or comes back within ``D`` of
-  itself in plan view (:func:`plan_points`, :func:`plan_overlap`).
+
+The checks that refuse a track whose pipe folds or overlaps itself are in
+:mod:`vs_lib.world.track_checks`.
 
 The functions whose names end in ``1`` take one arc length as a Python float
 and compute in pure Python: the simulator queries single points at the physics
@@ -39,7 +39,8 @@ import numpy as np
 GL_NODES, GL_WEIGHTS = np.polynomial.legendre.leggauss(5)
 
 
-def _readonly(a, dtype=float) -> np.ndarray:
+def readonly(a, dtype=float) -> np.ndarray:
+    """A read-only copy of ``a`` as an array of ``dtype`` (the arrays of :class:`SampledAxis` and of a pipeline)."""
     a = np.array(a, dtype=dtype)
     a.setflags(write=False)
     return a
@@ -100,6 +101,13 @@ class SampledAxis:
         ``points`` and ``tangents`` as Python floats (K x 3), m and dimensionless.
     psi_s_list, psi_v_list, g_s_list, g_v_list : list of float
         The knots as Python floats (m, rad, m, dimensionless).
+    z_cap_list : list of float (K,)
+        Bound on the axis height near each sample, m: no point of the axis
+        within :data:`SAMPLE_REACH` samples of sample ``k`` (the answers of
+        :func:`closest_from_sample` from ``k``) is higher than ``z_cap_list[k]``
+        (:func:`height_caps`).
+    g_max : float
+        Largest ``|g|`` of the gradient's knots (dimensionless): ``|g(s)| <= g_max`` everywhere.
     """
 
     length: float
@@ -121,6 +129,8 @@ class SampledAxis:
     psi_v_list: list
     g_s_list: list
     g_v_list: list
+    z_cap_list: list
+    g_max: float
 
 
 def profile_tangents(s, psi_s, psi_v, g_s, g_v) -> np.ndarray:
@@ -172,8 +182,8 @@ def sample_axis(lengths: np.ndarray, joints: np.ndarray, turns_deg: list, slopes
         g_v += [g[j - 1], g[j]]
     g_s.append(length)
     g_v.append(g[-1])
-    psi_s, psi_v = _readonly(joints), _readonly(psi_knots)
-    g_s_arr, g_v_arr = _readonly(np.array(g_s)), _readonly(np.array(g_v))
+    psi_s, psi_v = readonly(joints), readonly(psi_knots)
+    g_s_arr, g_v_arr = readonly(np.array(g_s)), readonly(np.array(g_v))
 
     # Samples: uniform in s; positions integrated exactly between all break points.
     n = max(1, math.ceil(length / ds - 1e-9))
@@ -193,13 +203,44 @@ def sample_axis(lengths: np.ndarray, joints: np.ndarray, turns_deg: list, slopes
     xy = np.ascontiguousarray(points[:, :2])
     return SampledAxis(
         length=length, spacing=float(s[1] - s[0]), n_samples=len(s),
-        s=_readonly(s), points=_readonly(points), tangents=_readonly(tangents),
+        s=readonly(s), points=readonly(points), tangents=readonly(tangents),
         psi_s=psi_s, psi_v=psi_v, g_s=g_s_arr, g_v=g_v_arr,
-        xy=_readonly(xy), n2=_readonly(np.einsum("ij,ij->i", points, points)),
-        n2xy=_readonly(np.einsum("ij,ij->i", xy, xy)),
+        xy=readonly(xy), n2=readonly(np.einsum("ij,ij->i", points, points)),
+        n2xy=readonly(np.einsum("ij,ij->i", xy, xy)),
         point_list=points.tolist(), tangent_list=tangents.tolist(),
         psi_s_list=joints.tolist(), psi_v_list=psi_knots.tolist(),
-        g_s_list=[float(v) for v in g_s], g_v_list=[float(v) for v in g_v])
+        g_s_list=[float(v) for v in g_s], g_v_list=[float(v) for v in g_v],
+        z_cap_list=height_caps(points[:, 2], float(s[1] - s[0])).tolist(), g_max=float(np.max(np.abs(g_v))))
+
+
+def height_caps(z: np.ndarray, h: float) -> np.ndarray:
+    """Bound on the axis height near each sample: the highest sample within ``SAMPLE_REACH + 2`` plus ``h``, m.
+
+    :func:`point1` at an arc length within :data:`SAMPLE_REACH` samples of
+    sample ``k`` interpolates between two samples within ``SAMPLE_REACH + 1``
+    of it (one more for rounding in the sample index); the cubic Hermite
+    curve between samples ``a`` and ``b`` with unit tangents rises at most
+    ``(8/27) h`` above ``max(z_a, z_b)`` (its tangent weights
+    ``(u^3 - 2u^2 + u) h`` and ``(u^3 - u^2) h`` are at most ``4 h / 27``
+    in size), and ``h`` covers it with room for rounding.
+
+    Parameters
+    ----------
+    z : ndarray (K,)
+        Heights of the samples, m.
+    h : float
+        Sample spacing, m.
+
+    Returns
+    -------
+    ndarray (K,)
+        The bounds, m.
+    """
+    cap = np.array(z, dtype=float)
+    for off in range(1, SAMPLE_REACH + 3):
+        cap[:-off] = np.maximum(cap[:-off], z[off:])
+        cap[off:] = np.maximum(cap[off:], z[:-off])
+    return cap + h
 
 
 # ------------------------------------------------------------------ vectorised queries
@@ -271,6 +312,9 @@ def tangent_rate1(axis: SampledAxis, s: float):
 #: Newton steps of :func:`refine`: at most 3, the last one below 1e-6 m (what is left is ~kappa step^2), none
 #: where ``d/ds ((p(s) - q) . t(s)) = 1 - d kappa`` is below 0.1 (near a centre of curvature), within 2 samples.
 NEWTON_STEPS, NEWTON_TOLERANCE, NEWTON_MIN_SLOPE, NEWTON_REACH = 3, 1e-6, 0.1, 2
+#: Samples between the closest sample ``k`` and the answer of :func:`closest_from_sample`, at most: the chords
+#: meeting at ``k`` reach one sample either way, :func:`refine` :data:`NEWTON_REACH` more.
+SAMPLE_REACH = 1 + NEWTON_REACH
 
 
 def refine(axis: SampledAxis, q: list, dims: int, s: float) -> float:
@@ -316,13 +360,54 @@ def refine(axis: SampledAxis, q: list, dims: int, s: float) -> float:
     return s
 
 
+def closest_sample(axis: SampledAxis, p: np.ndarray, dims: int, s_hint, half_window: float) -> int:
+    """Index of the sample of the centreline closest to ``p`` (in 3D or in the ground plane).
+
+    One matrix-vector product (``|P_k - q|^2 = |P_k|^2 - 2 P_k . q + |q|^2``)
+    over the samples within ``half_window`` of ``s_hint``, or over all of them
+    (without a hint, or when the closest one is on the window's edge); the
+    first step of :func:`closest`.
+
+    Parameters
+    ----------
+    axis : SampledAxis
+    p : ndarray (2,) or (3,)
+        The point, m in W (its first ``dims`` components are used).
+    dims : int
+        3 (closest in 3D) or 2 (closest in the ground plane).
+    s_hint : float or None
+        Arc length near the answer, m; None: search all samples.
+    half_window : float
+        Half-width of the searched window around ``s_hint``, m (> 0).
+
+    Returns
+    -------
+    int
+        The sample's index ``k``, ``0 <= k < K``.
+    """
+    P, n2 = (axis.points, axis.n2) if dims == 3 else (axis.xy, axis.n2xy)
+    q = p[:dims]
+    K, h = axis.n_samples, axis.spacing
+    lo, hi = 0, K
+    if s_hint is not None:
+        w = int(half_window / h) + 2
+        k0 = int(min(max(float(s_hint), 0.0), axis.length) / h)
+        lo, hi = max(0, k0 - w), min(K, k0 + w + 1)
+    # |P_k - q|^2 - |q|^2, m^2 (ndarray.dot and .argmin: the BLAS product of @ and np.argmin, less overhead)
+    j = int((n2[lo:hi] - 2.0 * P[lo:hi].dot(q)).argmin())
+    if s_hint is not None and ((j == 0 and lo > 0) or (j == hi - lo - 1 and hi < K)):
+        return closest_sample(axis, p, dims, None, half_window)     # minimum on the window's edge: search all
+    return lo + j
+
+
 def closest(axis: SampledAxis, p: np.ndarray, dims: int, s_hint, half_window: float):
     """Closest point of the centreline (in 3D or in the ground plane) to ``p``.
 
     The closest sample is found with one matrix-vector product
-    (``|P_k - q|^2 = |P_k|^2 - 2 P_k . q + |q|^2``), then the two chords
-    that meet there are projected on (plain floats, in 2D with a zero ``z``),
-    and Newton steps on the smooth centreline finish the job (:func:`refine`).
+    (:func:`closest_sample`), then the two chords that meet there are
+    projected on (plain floats, in 2D with a zero ``z``), and Newton steps on
+    the smooth centreline finish the job (:func:`refine`); :func:`closest_from_sample`
+    does the last two steps.
 
     Parameters
     ----------
@@ -346,20 +431,31 @@ def closest(axis: SampledAxis, p: np.ndarray, dims: int, s_hint, half_window: fl
         How far (m) the projection of ``p`` falls before the start (< 0) or
         after the end (> 0) of the axis, 0 in between.
     """
-    P, n2 = (axis.points, axis.n2) if dims == 3 else (axis.xy, axis.n2xy)
-    q = p[:dims]
+    return closest_from_sample(axis, p, dims, closest_sample(axis, p, dims, s_hint, half_window))
+
+
+def closest_from_sample(axis: SampledAxis, p: np.ndarray, dims: int, k: int):
+    """:func:`closest` from the closest sample ``k`` (:func:`closest_sample`): the chords, then :func:`refine`.
+
+    The answer lies within :data:`SAMPLE_REACH` samples of ``k``: ``|s - k h| <= SAMPLE_REACH h``.
+
+    Parameters
+    ----------
+    axis : SampledAxis
+    p : ndarray (2,) or (3,)
+        The point, m in W (its first ``dims`` components are used).
+    dims : int
+        3 or 2, as in :func:`closest`.
+    k : int
+        Index of the closest sample.
+
+    Returns
+    -------
+    s, beyond : float
+        As :func:`closest`.
+    """
     K, h = axis.n_samples, axis.spacing
-    lo, hi = 0, K
-    if s_hint is not None:
-        w = int(half_window / h) + 2
-        k0 = int(min(max(float(s_hint), 0.0), axis.length) / h)
-        lo, hi = max(0, k0 - w), min(K, k0 + w + 1)
-    # |P_k - q|^2 - |q|^2, m^2 (ndarray.dot and .argmin: the BLAS product of @ and np.argmin, less overhead)
-    j = int((n2[lo:hi] - 2.0 * P[lo:hi].dot(q)).argmin())
-    if s_hint is not None and ((j == 0 and lo > 0) or (j == hi - lo - 1 and hi < K)):
-        return closest(axis, p, dims, None, half_window)     # minimum on the window's edge: search all
-    k = lo + j
-    ql = q.tolist()
+    ql = p[:dims].tolist()
     pl = axis.point_list
     best_d2, best_s, best_beyond = math.inf, 0.0, 0.0
     for c in (k - 1, k):                          # the two chords that meet at sample k
@@ -383,218 +479,3 @@ def closest(axis: SampledAxis, p: np.ndarray, dims: int, s_hint, half_window: fl
     if best_beyond == 0.0:
         s = refine(axis, ql, dims, s)
     return s, best_beyond
-
-
-# ------------------------------------------------------------------ geometry checks
-#: Plan-view points per pipe diameter used by :func:`plan_overlap` (spacing ``D / 8``).
-OVERLAP_POINTS_PER_D = 8
-#: Points per block of the block-pair pruning in :func:`plan_overlap`.
-_BLOCK = 16
-
-
-def bend_radii(axis: SampledAxis):
-    """Smallest radius of curvature of the axis on each piece between the break points of its profiles.
-
-    On a piece ``[a, b]`` between consecutive knots of the heading and of the
-    gradient, ``psi' = p`` and ``g' = q`` are constant (1/m) and ``g`` is linear.
-    The curvature of the axis in 3D is
-    ``kappa^2 = (1 - g^2) p^2 + q^2 / (1 - g^2)`` and that of its ground
-    projection (per metre of horizontal arc) ``kappa_h = |p| / sqrt(1 - g^2)``;
-    the radius returned is ``1 / max(kappa, kappa_h)`` at the worst point of
-    the piece. Both are largest where ``1 - g^2`` is smallest or largest
-    (``kappa^2`` is convex in ``1 - g^2``), so evaluating ``g`` at the two ends
-    and at 0 (if the piece crosses 0) is exact. A step of slope with no ramp
-    (``slope_blend = 0``) is a corner, not a bend, and has no piece of its own
-    (nor has a piece shorter than 1 nm).
-
-    Parameters
-    ----------
-    axis : SampledAxis
-
-    Returns
-    -------
-    a, b : ndarray (M,)
-        Arc length of the ends of the pieces, m.
-    radius : ndarray (M,)
-        Smallest radius of curvature on each piece, m (``inf`` on a straight).
-    ramp : ndarray (M,) of bool
-        Whether the piece lies in a ramp of the gradient (a rounded change of slope).
-    """
-    knots = np.unique(np.concatenate([axis.psi_s, axis.g_s]))
-    keep = np.diff(knots) > 1e-9                               # drop rounding slivers (a ramp end on a joint)
-    a, b = knots[:-1][keep], knots[1:][keep]
-    w = b - a
-    x = np.concatenate([a + 0.25 * w, a + 0.75 * w])           # inside each piece: no doubled knot
-    psi, g = np.interp(x, axis.psi_s, axis.psi_v), np.interp(x, axis.g_s, axis.g_v)
-    M = len(a)
-    p = (psi[M:] - psi[:M]) / (0.5 * w)
-    q = (g[M:] - g[:M]) / (0.5 * w)
-    g0, g1 = g[:M] - 0.25 * q * w, g[M:] + 0.25 * q * w
-    u = 1.0 - np.stack([g0, g1, np.where(g0 * g1 < 0, 0.0, g0)]) ** 2   # (3, M): 1 - g^2 at the extremes
-    p2 = p * p
-    k2 = np.maximum(u * p2 + q * q / u, p2 / u).max(axis=0)           # max(kappa, kappa_h)^2
-    with np.errstate(divide="ignore"):
-        radius = 1.0 / np.sqrt(k2)
-    return a, b, radius, np.abs(q) > 1e-12
-
-
-def plan_points(axis: SampledAxis, spacing: float):
-    """Ground projections of the axis at most ``spacing`` m of arc apart, and their arc lengths.
-
-    Every ``m``-th sample (and the last one) when the samples are close enough
-    (``m`` the largest stride with ``m h <= spacing``); otherwise points
-    interpolated every ``length / ceil(length / spacing)`` m (cubic Hermite).
-
-    Parameters
-    ----------
-    axis : SampledAxis
-    spacing : float
-        Largest spacing in arc length, m (> 0).
-
-    Returns
-    -------
-    s : ndarray (n,)
-        Arc length of the points, m, from 0 to ``length``.
-    x, y : ndarray (n,)
-        Their ground coordinates, m in W.
-    sigma : ndarray (n,)
-        Horizontal arc length from the start, m (summed chords).
-    """
-    K, h = axis.n_samples, axis.spacing
-    if h <= spacing * (1.0 + 1e-9):
-        idx = np.arange(0, K, max(1, int(spacing / h + 1e-9)))
-        if idx[-1] != K - 1:
-            idx = np.append(idx, K - 1)
-        s, x, y = axis.s[idx], axis.xy[idx, 0], axis.xy[idx, 1]
-    else:
-        s = np.linspace(0.0, axis.length, math.ceil(axis.length / spacing - 1e-9) + 1)
-        x, y = hermite_points(axis, s)[:, :2].T
-    sigma = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
-    return s, x, y, sigma
-
-
-def plan_overlap(x: np.ndarray, y: np.ndarray, sigma: np.ndarray, clearance: float, gap: float):
-    """Closest pair of plan-view points that are far apart along the axis but closer than ``clearance``.
-
-    A pair ``(i, j)`` counts when ``|sigma_j - sigma_i| > gap`` and its
-    distance is below ``clearance``. The points are cut into blocks of 16
-    consecutive ones; only pairs of blocks whose bounding boxes are closer than
-    ``clearance`` and whose arc-length spans reach more than ``gap`` apart are
-    compared point by point, so on a track that does not come back near
-    itself the cost grows about linearly with the number of points.
-
-    Parameters
-    ----------
-    x, y : ndarray (n,)
-        Points along the axis, in order, m.
-    sigma : ndarray (n,)
-        Their arc length (non-decreasing), m.
-    clearance : float
-        Distance below which two points overlap, m (> 0).
-    gap : float
-        Arc-length separation up to which two points are neighbours, m (>= 0).
-
-    Returns
-    -------
-    tuple (i, j, distance) or None
-        Indices ``i < j`` of the closest overlapping pair and their distance
-        (m), or None when there is none.
-    """
-    n, B = len(x), _BLOCK
-    nb = -(-n // B)
-    idx = np.minimum(np.arange(nb * B), n - 1).reshape(nb, B)         # the last block padded with the end
-    X, Y, S = x[idx], y[idx], sigma[idx]                                # (nb, B)
-    xlo, xhi, ylo, yhi = X.min(axis=1), X.max(axis=1), Y.min(axis=1), Y.max(axis=1)
-    gx = np.maximum(0.0, np.maximum(xlo[None, :] - xhi[:, None], xlo[:, None] - xhi[None, :]))   # (nb, nb)
-    gy = np.maximum(0.0, np.maximum(ylo[None, :] - yhi[:, None], ylo[:, None] - yhi[None, :]))
-    # Block pairs (I, J) close in plan and reaching more than gap apart along the axis (so J >= I).
-    I, J = np.nonzero((gx * gx + gy * gy < clearance * clearance) & (S[None, :, -1] - S[:, None, 0] > gap))
-    if len(I) == 0:
-        return None
-    dx = X[I][:, :, None] - X[J][:, None, :]                            # (c, B, B)
-    dy = Y[I][:, :, None] - Y[J][:, None, :]
-    d2 = dx * dx + dy * dy
-    d2[(S[J][:, None, :] - S[I][:, :, None]) <= gap] = np.inf           # neighbours, or j before i
-    k = int(np.argmin(d2))
-    if not d2.flat[k] < clearance * clearance:
-        return None
-    c, bi, bj = np.unravel_index(k, d2.shape)
-    return int(idx[I[c], bi]), int(idx[J[c], bj]), math.sqrt(float(d2.flat[k]))
-
-
-def check_track(axis: SampledAxis, D: float, turns_deg, slopes_deg, slope_blend: float,
-                owner: str = "Pipeline") -> None:
-    """Refuse a track whose pipe (diameter ``D``, resting on the terrain) folds in a bend or overlaps itself.
-
-    * Bends: the radius of curvature of the axis, in 3D and in plan view
-      (:func:`bend_radii`), must be at least ``D/2`` everywhere, in the
-      segments and in the ramps that round a change of slope; below it the
-      inner side of the tube (or of its footprint) folds on itself. A sharp
-      change of slope (``slope_blend = 0``) is a corner and is allowed.
-    * Self-overlap: two points of the axis more than ``pi D / 2`` apart in
-      horizontal arc length must be at least ``D`` apart in plan view
-      (:func:`plan_overlap` on points every ``D / 8`` or less from
-      :func:`plan_points`): otherwise the pipe's footprints overlap, i.e. the
-      pipe runs into or over itself, which a pipe lying on a single-valued
-      terrain cannot. With every radius ``>= D/2``, any two points ``pi D / 2``
-      apart along the axis are at least ``D`` apart (Schur's comparison
-      theorem; equality on a half circle of radius ``D/2``), so only a track
-      that turns back towards itself is refused. At the pipe's two ends this
-      treats the pipe as having rounded ends (a ball of diameter ``D``), up to
-      ``D/2`` stricter than flat end caps. Points ``D / 8`` apart find the
-      closest approach to within about ``D / 250``.
-
-    Parameters
-    ----------
-    axis : SampledAxis
-        The sampled centreline (:func:`sample_axis`).
-    D : float
-        Pipe diameter, m (> 0).
-    turns_deg, slopes_deg : sequence of float (n_segments,)
-        The segments' heading changes and slopes, deg (for the messages).
-    slope_blend : float
-        The ramp length of the slope changes, m (for the messages).
-    owner : str
-        Who refuses the track, for the messages.
-
-    Raises
-    ------
-    ValueError
-        Naming the segment(s), the bend radius or the distance found, and the minimum.
-    """
-    joints, r_min = axis.psi_s, 0.5 * D
-    lengths = np.diff(joints)
-    segment = lambda s: int(np.clip(np.searchsorted(joints, s, side="right") - 1, 0, len(lengths) - 1))
-    a, b, radius, ramp = bend_radii(axis)
-    bad = radius < r_min * (1.0 - 1e-9)
-    if np.any(bad):
-        i = int(np.flatnonzero(bad)[np.argmin(radius[bad])])
-        mid = 0.5 * (a[i] + b[i])
-        k = segment(mid)
-        turn, slope, length = float(turns_deg[k]), float(slopes_deg[k]), float(lengths[k])
-        c = math.cos(math.radians(slope))
-        fold = f"with a radius of {radius[i]:.3g} m, below the minimum D/2 = {r_min:g} m (the pipe's surface folds)"
-        if ramp[i] and (turn == 0 or c * length / math.radians(abs(turn)) >= r_min):
-            j = min(max(int(np.argmin(np.abs(joints - mid))), 1), len(lengths) - 1)
-            half = min(0.5 * slope_blend, 0.5 * lengths[j - 1], 0.5 * lengths[j])
-            raise ValueError(
-                f"{owner}: the change of slope from segments[{j - 1}] (slope_deg={slopes_deg[j - 1]:g}) to "
-                f"segments[{j}] (slope_deg={slopes_deg[j]:g}) bends {fold}; it is rounded over {2 * half:.3g} m "
-                f"(slope_blend={slope_blend:g} m, each half at most half of the adjacent segments' lengths): "
-                f"round it over a longer ramp, or set slope_blend=0 for a sharp corner")
-        raise ValueError(
-            f"{owner}.segments[{k}] (length={length:g} m, turn_deg={turn:g}, slope_deg={slope:g}) bends {fold}: "
-            f"at this length and slope |turn_deg| must be in [0, {math.degrees(c * length / r_min):.4g}], or "
-            f"for this turn length >= {r_min * math.radians(abs(turn)) / c:.4g} m")
-
-    gap = 0.5 * math.pi * D
-    s, x, y, sigma = plan_points(axis, D / OVERLAP_POINTS_PER_D)
-    hit = plan_overlap(x, y, sigma, D * (1.0 - 1e-9), gap)
-    if hit is not None:
-        i, j, dist = hit
-        raise ValueError(
-            f"{owner}: the track comes back over itself: the axis at s = {s[i]:.3f} m (segments[{segment(s[i])}]) "
-            f"and at s = {s[j]:.3f} m (segments[{segment(s[j])}]) are {dist:.3f} m apart in plan view, closer "
-            f"than the pipe diameter D = {D:g} m; parts of the axis more than pi D / 2 = {gap:.3g} m apart in "
-            f"horizontal arc length must stay >= D apart horizontally (the pipe rests on the terrain: its "
-            f"footprints may not overlap)")

@@ -42,7 +42,7 @@ the pipe, continued flat beyond its two ends. Far from the pipe, on the inner
 side of a bend beyond its radius, the nearest point can jump (the terrain has a
 step there). A track that bends tighter than ``D/2`` (the pipe's surface would
 fold) or whose pipe comes back within ``D`` of itself in plan view (its
-footprints would overlap) is refused: :func:`vs_lib.world.centreline.check_track`.
+footprints would overlap) is refused: :func:`vs_lib.world.track_checks.check_track`.
 The vertical ``D/2`` is a simplification: on a slope ``sigma`` a cylinder lying
 on the ground would sit ``D / (2 cos sigma)`` above it (0.7 cm more at 8 deg for
 ``D = 1.5`` m).
@@ -62,7 +62,7 @@ import numpy as np
 
 from vs_lib import validation as check
 from vs_lib.model.geometry import rotation_wb
-from vs_lib.world import centreline
+from vs_lib.world import centreline, track_checks
 
 #: Largest |slope_deg| of a segment, deg (exclusive): the axis must stay closer
 #: to horizontal than vertical so that its heading is defined.
@@ -79,12 +79,6 @@ BELOW_GROUND = "below ground"
 #: Half-width (m) of the arc-length window searched around ``s_hint`` by
 #: :meth:`Pipeline.nearest`, before adding the pipe diameter.
 NEAREST_WINDOW = 2.0
-
-
-def _readonly(a, dtype=float) -> np.ndarray:
-    a = np.array(a, dtype=dtype)
-    a.setflags(write=False)
-    return a
 
 
 @dataclasses.dataclass(frozen=True)
@@ -212,15 +206,15 @@ class Pipeline:
                                  f"got {self.inspected!r}")
             inspected = (a, min(b, length))
 
-        for name, value in (("segments", segs), ("D", D), ("heading_deg", heading_deg), ("ds", ds),
-                            ("slope_blend", blend), ("inspected", inspected), ("length", length),
-                            ("start", _readonly(start)), ("joints", _readonly(joints)), ("name", str(self.name))):
+        for name, value in (("segments", segs), ("D", D), ("heading_deg", heading_deg), ("ds", ds), ("slope_blend", blend),
+                            ("inspected", inspected), ("length", length), ("start", centreline.readonly(start)),
+                            ("joints", centreline.readonly(joints)), ("name", str(self.name))):
             object.__setattr__(self, name, value)
 
         origin = start + np.array([0.0, 0.0, 0.5 * D])
         turns, slopes = [seg.turn_deg for seg in segs], [seg.slope_deg for seg in segs]
         axis = centreline.sample_axis(lengths, joints, turns, slopes, heading_deg, blend, origin, ds)
-        centreline.check_track(axis, D, turns, slopes, blend)     # bends >= D/2, no overlap in plan view
+        track_checks.check_track(axis, D, turns, slopes, blend)     # bends >= D/2, no overlap in plan view
         object.__setattr__(self, "_axis", axis)
         object.__setattr__(self, "s", axis.s)
         object.__setattr__(self, "points", axis.points)
@@ -416,10 +410,6 @@ class Pipeline:
         out = np.arcsin(centreline.gradient(self._axis, self._clip(s)))
         return float(out) if np.ndim(out) == 0 else out
 
-    def _point1(self, s: float) -> list:
-        """Axis point ``[x, y, z]`` (m in W) at one arc length ``s`` (m, float) in ``[0, length]``."""
-        return centreline.point1(self._axis, s)
-
     def _closest(self, p: np.ndarray, dims: int, s_hint):
         """:func:`vs_lib.world.centreline.closest` within +-(:data:`NEAREST_WINDOW` + D) of ``s_hint``."""
         return centreline.closest(self._axis, p, dims, s_hint, NEAREST_WINDOW + self.D)
@@ -457,14 +447,19 @@ class Pipeline:
             ``|p - axis_point|``, m (the distance to the pipe surface is
             ``distance - D/2``).
         """
+        s, c, tangent, dist = self.nearest_floats(p, s_hint)
+        return s, np.array(c), np.array(tangent), dist
+
+    def nearest_floats(self, p, s_hint: float | None = None):
+        """:meth:`nearest` with the axis point and tangent as lists of 3 floats (the simulator's, every tick)."""
         p = np.asarray(p, dtype=float)
         if p.shape != (3,):
             raise ValueError(f"p must be a point of shape (3,) in m, got shape {p.shape}")
-        s, _ = centreline.closest(self._axis, p, 3, s_hint, NEAREST_WINDOW + self.D)    # direct: runs every tick
+        s, _ = self._closest(p, 3, s_hint)
         c = centreline.point1(self._axis, s)
         x, y, z = p.tolist()
         dist = math.sqrt((x - c[0]) ** 2 + (y - c[1]) ** 2 + (z - c[2]) ** 2)
-        return s, np.array(c), np.array(centreline.tangent1(self._axis, s)), dist
+        return s, c, centreline.tangent1(self._axis, s), dist
 
     def nearest_xy(self, p, s_hint: float | None = None):
         """Axis point horizontally nearest to ``p``: the pipe's point under or beside it.
@@ -493,7 +488,7 @@ class Pipeline:
         if p.shape not in ((2,), (3,)):
             raise ValueError(f"p must have 2 or 3 components (m), got shape {p.shape}")
         s, _ = self._closest(p, 2, s_hint)
-        c = self._point1(s)
+        c = centreline.point1(self._axis, s)
         return s, np.array(c), math.hypot(p[0] - c[0], p[1] - c[1])
 
     def ground_height(self, p_xy, s_hint: float | None = None):
@@ -518,10 +513,10 @@ class Pipeline:
             if p.shape[0] not in (2, 3):
                 raise ValueError(f"p_xy must have 2 or 3 components (m), got shape {p.shape}")
             s, _ = self._closest(p, 2, s_hint)
-            return self._point1(s)[2] - 0.5 * self.D
+            return centreline.point1(self._axis, s)[2] - 0.5 * self.D
         if p.ndim != 2 or p.shape[1] not in (2, 3):
             raise ValueError(f"p_xy must have shape (N, 2) or (N, 3) in m, got {p.shape}")
-        return np.array([self._point1(self._closest(q, 2, None)[0])[2] for q in p]) - 0.5 * self.D
+        return np.array([centreline.point1(self._axis, self._closest(q, 2, None)[0])[2] for q in p]) - 0.5 * self.D
 
     def collision(self, p, clearance: float = 0.0, s_hint: float | None = None) -> str | None:
         """Whether a point is inside or under the pipe, or under the ground.
@@ -554,14 +549,19 @@ class Pipeline:
         clearance = float(clearance)
         if not (clearance >= 0 and math.isfinite(clearance)):
             raise ValueError(f"clearance must be >= 0 m, got {clearance}")
-        s, beyond = centreline.closest(self._axis, p, 2, s_hint, NEAREST_WINDOW + self.D)  # direct: every tick
-        axis_point = centreline.point1(self._axis, s)
+        axis = self._axis
+        k = centreline.closest_sample(axis, p, 2, s_hint, NEAREST_WINDOW + self.D)      # direct: every tick
         x, y, z = p.tolist()
         R = 0.5 * self.D + clearance
+        # above the inflated pipe's highest top near sample k (height bound + R / cos(steepest)): no test can hold
+        if z > axis.z_cap_list[k] + R / math.sqrt(1.0 - axis.g_max * axis.g_max):
+            return None
+        s, beyond = centreline.closest_from_sample(axis, p, 2, k)
+        axis_point = centreline.point1(axis, s)
         if beyond == 0.0:
             lateral = math.hypot(x - axis_point[0], y - axis_point[1])
             if lateral < R:
-                g = centreline.gradient1(self._axis, s)
+                g = centreline.gradient1(axis, s)
                 top = axis_point[2] + math.sqrt(R * R - lateral * lateral) / math.sqrt(1.0 - g * g)
                 if z < top:
                     return BELOW_PIPE_TOP
