@@ -274,6 +274,22 @@ class PipelineView:
         return self.status == FULL
 
 
+#: Column orders of the cross product ``a x b = a[1 2 0] * b[2 0 1] - a[2 0 1] * b[1 2 0]`` (as np.cross forms it).
+_CYCLE_1, _CYCLE_2 = [1, 2, 0], [2, 0, 1]
+
+
+def _median(values: np.ndarray) -> float:
+    """``np.median`` of a non-empty 1-D array: the middle value, or the mean of the two middle ones (NaN if any is).
+
+    The same float as ``np.median`` (which sums the two and halves), from one sort of a Python list.
+    """
+    srt = sorted(values.tolist())
+    n = len(srt)
+    if any(v != v for v in srt):
+        return math.nan
+    return srt[n // 2] if n % 2 else (srt[n // 2 - 1] + srt[n // 2]) / 2
+
+
 def silhouette_on_rows(camera: Camera, p_WB, R_WB, a, b, radius: float, ys):
     """Edges of a piecewise-straight cylinder where they cross image rows.
 
@@ -313,80 +329,83 @@ def silhouette_on_rows(camera: Camera, p_WB, R_WB, a, b, radius: float, ys):
     p_WC, R_WC = camera.pose_in_world(p_WB, R_WB)
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
+    # The norms and the cross product written out as np.linalg.norm and np.cross compute them (the same
+    # floats, less overhead); the camera-frame corners of all the pieces' lines go through one batched
+    # product, which gives each (P, 3) block exactly what its own product gives.
     d = b - a
-    length = np.linalg.norm(d, axis=1)
+    length = np.sqrt((d * d).sum(axis=1))
     d = d / length[:, None]
     w = p_WC - a
-    w_perp = w - np.sum(w * d, axis=1)[:, None] * d
-    dist = np.linalg.norm(w_perp, axis=1)
+    w_perp = w - (w * d).sum(axis=1)[:, None] * d
+    dist = np.sqrt((w_perp * w_perp).sum(axis=1))
     outside = dist > radius * (1 + 1e-9)
     dist = np.where(outside, dist, np.inf)
     e1 = w_perp / dist[:, None]
-    e2 = np.cross(d, e1)
+    e2 = d[:, _CYCLE_1] * e1[:, _CYCLE_2] - d[:, _CYCLE_2] * e1[:, _CYCLE_1]    # np.cross(d, e1)
     along = radius**2 / dist
     across = radius * np.sqrt(np.clip(1.0 - (radius / dist) ** 2, 0.0, 1.0))
     xs = np.full((2, ys.size), np.nan)
     zs = np.full((2, ys.size), np.nan)
+    cols = np.arange(ys.size)
 
-    def row_crossing(A, B):
-        """Parameter t, and P_x, P_z at t, where the segment A->B (camera frame) meets each row."""
-        dA = B - A
-        num = -(A[:, 1, None] - ys[None, :] * A[:, 2, None])          # (P, Y)
-        den = dA[:, 1, None] - ys[None, :] * dA[:, 2, None]
+    def row_crossing(ends):
+        """Parameter t, and P_x, P_z at t, where the segments A->B (camera frame) meet each row.
+
+        ``ends`` (..., 2, P, 3): the segments' ends ``A = ends[..., 0, :, :]``, ``B = ends[..., 1, :, :]``;
+        the results are (..., P, Y).
+        """
+        A = ends[..., 0, :, :]
+        dA = ends[..., 1, :, :] - A
+        num = -(A[..., 1, None] - ys * A[..., 2, None])          # (..., P, Y)
+        den = dA[..., 1, None] - ys * dA[..., 2, None]
         with np.errstate(divide="ignore", invalid="ignore"):
             t = num / den
-        return t, A[:, 0, None] + t * dA[:, 0, None], A[:, 2, None] + t * dA[:, 2, None]
+        return t, A[..., 0, None] + t * dA[..., 0, None], A[..., 2, None] + t * dA[..., 2, None]
 
     # 1. Per row, the piece whose *axis* crosses it nearest to the camera.
-    t, _, Pz = row_crossing((a - p_WC) @ R_WC, (b - p_WC) @ R_WC)
+    ends = np.stack((a, b))                                            # (2, P, 3)
+    t, _, Pz = row_crossing((ends - p_WC) @ R_WC)
     ok = (t >= 0) & (t <= 1) & (Pz > 1e-6) & outside[:, None] & np.isfinite(t)
     Pz_ok = np.where(ok, Pz, np.inf)
     best = np.argmin(Pz_ok, axis=0)                                    # (Y,)
-    hit = np.isfinite(Pz_ok[best, np.arange(ys.size)])
+    hit = np.isfinite(Pz_ok[best, cols])
     if not hit.any():
         return xs, zs
-    rows_hit = np.flatnonzero(hit)
     # 2. The edges on that row. Each piece near the axis piece covers an
     #    interval of the row between the crossings of its two contour-generator
     #    segments; the pipe's edges are the ends of the union of these
     #    intervals. Where a row falls into one of the small gaps that
     #    neighbouring generators leave at a bend, the generator that needs the
     #    shortest extension to reach the row fills in.
-    seg_len = float(np.median(length))
+    seg_len = _median(length)
     window = int(math.ceil(2.5 * radius / max(seg_len, 1e-9))) + 1
     idx = np.arange(a.shape[0])[:, None]
     local = np.abs(idx - best[None, :]) <= window                      # (P, Y)
-    cols = np.arange(ys.size)
-    x_cross = np.full((2,) + local.shape, np.nan)
-    z_cross = np.full((2,) + local.shape, np.nan)
-    for side, sign in enumerate((1.0, -1.0)):
-        off = along[:, None] * e1 + sign * across[:, None] * e2
-        A = (a + off - p_WC) @ R_WC                                     # (P, 3)
-        B = (b + off - p_WC) @ R_WC
-        t, Px, Pz = row_crossing(A, B)
-        valid = (Pz > 1e-6) & outside[:, None] & np.isfinite(t) & local
-        ok = valid & (t >= 0) & (t <= 1)
-        x_cross[side] = np.where(ok, Px / np.where(ok, Pz, 1.0), np.nan)
-        z_cross[side] = np.where(ok, Pz, np.nan)
-        gap = hit & ~ok.any(axis=0)
-        if gap.any():
-            # the generator that needs the shortest extension to reach the row
-            ext = np.where(valid, np.maximum(-t, t - 1.0) * length[:, None], np.inf)[:, gap]
-            pc = np.argmin(ext, axis=0)
-            g_cols = np.flatnonzero(gap)
-            good = np.isfinite(ext[pc, np.arange(g_cols.size)])
-            pc, g_cols = pc[good], g_cols[good]
-            x_cross[side, pc, g_cols] = Px[pc, g_cols] / Pz[pc, g_cols]
-            z_cross[side, pc, g_cols] = Pz[pc, g_cols]
+    along_e1, across_e2 = along[:, None] * e1, across[:, None] * e2
+    off = np.stack((along_e1 + across_e2, along_e1 - across_e2))        # (side, P, 3): sign +1, -1
+    t, Px, Pz = row_crossing((ends + off[:, None] - p_WC) @ R_WC)       # (side, P, Y)
+    valid = (Pz > 1e-6) & outside[:, None] & np.isfinite(t) & local
+    ok = valid & (t >= 0) & (t <= 1)
+    x_cross = np.where(ok, Px / np.where(ok, Pz, 1.0), np.nan)
+    z_cross = np.where(ok, Pz, np.nan)
+    gap = hit & ~ok.any(axis=1)                                        # (side, Y)
+    for side in np.flatnonzero(gap.any(axis=1)).tolist():
+        # the generator that needs the shortest extension to reach the row
+        ext = np.where(valid[side], np.maximum(-t[side], t[side] - 1.0) * length[:, None], np.inf)[:, gap[side]]
+        pc = np.argmin(ext, axis=0)
+        g_cols = np.flatnonzero(gap[side])
+        good = np.isfinite(ext[pc, np.arange(g_cols.size)])
+        pc, g_cols = pc[good], g_cols[good]
+        x_cross[side, pc, g_cols] = Px[side, pc, g_cols] / Pz[side, pc, g_cols]
+        z_cross[side, pc, g_cols] = Pz[side, pc, g_cols]
     flat_x = x_cross.reshape(-1, ys.size)
     flat_z = z_cross.reshape(-1, ys.size)
-    found = np.isfinite(flat_x).any(axis=0) & hit
-    lo = np.argmin(np.where(np.isfinite(flat_x), flat_x, np.inf), axis=0)
-    hi = np.argmax(np.where(np.isfinite(flat_x), flat_x, -np.inf), axis=0)
+    finite = np.isfinite(flat_x)
+    found = finite.any(axis=0) & hit                 # the columns filled; the others stay NaN
+    lo = np.argmin(np.where(finite, flat_x, np.inf), axis=0)
+    hi = np.argmax(np.where(finite, flat_x, -np.inf), axis=0)
     xs[0, found], zs[0, found] = flat_x[lo, cols][found], flat_z[lo, cols][found]
     xs[1, found], zs[1, found] = flat_x[hi, cols][found], flat_z[hi, cols][found]
-    xs[:, ~hit] = np.nan
-    zs[:, ~hit] = np.nan
     swap = xs[0] > xs[1]
     xs[:, swap] = xs[::-1, swap]
     zs[:, swap] = zs[::-1, swap]
@@ -428,23 +447,23 @@ def observe_pipeline(camera: Camera, p_WB, R_WB, a, b, D: float, rows: FeatureRo
         raise ValueError(f"D (pipe diameter) must be a finite number > 0 m, got {D!r}")
     ys = rows.normalized(camera)
     x, _ = silhouette_on_rows(camera, p_WB, R_WB, a, b, 0.5 * D, ys)
-    u = camera.fu * x + camera.cu
-    inside = np.isfinite(u) & (u >= 0) & (u <= camera.width)
+    fu, cu, width = camera.fu, camera.cu, camera.width
+    (x_l0, x_l1), (x_r0, x_r1) = xf = x.tolist()                   # [side][row], as floats
     nan2 = np.full(2, np.nan)
-    if not np.all(inside):
+    if not all(math.isfinite(u) and 0 <= u <= width for side in xf for u in (fu * side[0] + cu, fu * side[1] + cu)):
+        u = fu * x + cu
+        inside = np.isfinite(u) & (u >= 0) & (u <= width)
         crosses = np.isfinite(x).any(axis=0)       # per row: some edge of the pipe is on it
         status = PARTIAL if (crosses.all() and inside.any(axis=0).all()) else NONE
         return PipelineView(edge_x=_frozen(np.where(inside, x, np.nan).T), eta1=_frozen(nan2),
                             eta2=_frozen(nan2), rho=math.nan, rho_f=math.nan, z=_frozen(nan2),
                             chi=_frozen(nan2), status=status)
-    eta1 = np.array([0.5 * (x[0, 0] + x[1, 0]), ys[0]])
-    eta2 = np.array([0.5 * (x[0, 1] + x[1, 1]), ys[1]])
-    rho = float(camera.fu * (x[1, 0] - x[0, 0]))
-    rho_f = float(camera.fu * (x[1, 1] - x[0, 1]))
+    rho = fu * (x_r0 - x_l0)
+    rho_f = fu * (x_r1 - x_l1)
     if rho <= 0 or rho_f <= 0:
         return PipelineView(edge_x=_frozen(x.T), eta1=_frozen(nan2), eta2=_frozen(nan2), rho=math.nan,
                             rho_f=math.nan, z=_frozen(nan2), chi=_frozen(nan2), status=NONE)
-    z = np.array([camera.fu * D / rho, camera.fu * D / rho_f])
-    chi = line_feature(eta1, eta2)
-    return PipelineView(edge_x=_frozen(x.T), eta1=_frozen(eta1), eta2=_frozen(eta2), rho=rho, rho_f=rho_f,
-                        z=_frozen(z), chi=_frozen(chi), status=FULL)
+    eta1 = _frozen((0.5 * (x_l0 + x_r0), ys[0]))
+    eta2 = _frozen((0.5 * (x_l1 + x_r1), ys[1]))
+    return PipelineView(edge_x=_frozen(x.T), eta1=eta1, eta2=eta2, rho=rho, rho_f=rho_f,
+                        z=_frozen((fu * D / rho, fu * D / rho_f)), chi=_frozen(line_feature(eta1, eta2)), status=FULL)
