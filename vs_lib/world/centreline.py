@@ -479,3 +479,46 @@ def closest_from_sample(axis: SampledAxis, p: np.ndarray, dims: int, k: int):
     if best_beyond == 0.0:
         s = refine(axis, ql, dims, s)
     return s, best_beyond
+
+
+def collision_code(axis: SampledAxis, p: np.ndarray, radius: float, clearance: float, s_hint,
+                   half_window: float) -> int:
+    """The test of :meth:`vs_lib.world.pipeline.Pipeline.collision`: 0 clear, 1 below the pipe's top, 2 below ground.
+
+    ``s`` is the horizontally closest point (:func:`closest_sample`, then :func:`closest_from_sample`)
+    unless ``p`` is above the highest that the inflated pipe's top can be near the closest sample (the
+    height bound :attr:`SampledAxis.z_cap_list` plus ``R / cos`` of the steepest slope), where
+    neither test can hold.
+
+    Parameters
+    ----------
+    axis : SampledAxis
+    p : ndarray (3,)
+        The point, m in W.
+    radius : float
+        Pipe radius ``D/2``, m.
+    clearance : float
+        Margin, m (>= 0), added to the radius and to the ground.
+    s_hint : float or None
+        Arc length near the point, m, as in :func:`closest`.
+    half_window : float
+        Half-width of the searched window, m, as in :func:`closest`.
+
+    Returns
+    -------
+    int
+    """
+    k = closest_sample(axis, p, 2, s_hint, half_window)
+    x, y, z = p.tolist()
+    R = radius + clearance
+    if z > axis.z_cap_list[k] + R / math.sqrt(1.0 - axis.g_max * axis.g_max):
+        return 0
+    s, beyond = closest_from_sample(axis, p, 2, k)
+    axis_point = point1(axis, s)
+    if beyond == 0.0:
+        lateral = math.hypot(x - axis_point[0], y - axis_point[1])
+        if lateral < R:
+            g = gradient1(axis, s)
+            if z < axis_point[2] + math.sqrt(R * R - lateral * lateral) / math.sqrt(1.0 - g * g):
+                return 1
+    return 2 if z < axis_point[2] - radius + clearance else 0

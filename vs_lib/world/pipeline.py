@@ -219,6 +219,7 @@ class Pipeline:
         object.__setattr__(self, "s", axis.s)
         object.__setattr__(self, "points", axis.points)
         object.__setattr__(self, "tangents", axis.tangents)
+        object.__setattr__(self, "_last_nearest", [None])     # [(key, answer)] of the last nearest_floats
 
     def __reduce__(self):
         # Rebuild from the defining fields: small pickles, and the arrays stay read-only.
@@ -451,15 +452,24 @@ class Pipeline:
         return s, np.array(c), np.array(tangent), dist
 
     def nearest_floats(self, p, s_hint: float | None = None):
-        """:meth:`nearest` with the axis point and tangent as lists of 3 floats (the simulator's, every tick)."""
+        """:meth:`nearest` with the axis point and tangent as 3-tuples of floats (the simulator's, every tick).
+
+        Asked again for the last point and hint (the simulator, then a controller that reads the true
+        position), it returns the kept answer without a second search.
+        """
         p = np.asarray(p, dtype=float)
         if p.shape != (3,):
             raise ValueError(f"p must be a point of shape (3,) in m, got shape {p.shape}")
+        x, y, z = p.tolist()
+        key, last = (x, y, z, s_hint), self._last_nearest[0]
+        if last is not None and last[0] == key:
+            return last[1]
         s, _ = self._closest(p, 3, s_hint)
         c = centreline.point1(self._axis, s)
-        x, y, z = p.tolist()
         dist = math.sqrt((x - c[0]) ** 2 + (y - c[1]) ** 2 + (z - c[2]) ** 2)
-        return s, c, centreline.tangent1(self._axis, s), dist
+        answer = (s, tuple(c), tuple(centreline.tangent1(self._axis, s)), dist)
+        self._last_nearest[0] = (key, answer)
+        return answer
 
     def nearest_xy(self, p, s_hint: float | None = None):
         """Axis point horizontally nearest to ``p``: the pipe's point under or beside it.
@@ -549,25 +559,8 @@ class Pipeline:
         clearance = float(clearance)
         if not (clearance >= 0 and math.isfinite(clearance)):
             raise ValueError(f"clearance must be >= 0 m, got {clearance}")
-        axis = self._axis
-        k = centreline.closest_sample(axis, p, 2, s_hint, NEAREST_WINDOW + self.D)      # direct: every tick
-        x, y, z = p.tolist()
-        R = 0.5 * self.D + clearance
-        # above the inflated pipe's highest top near sample k (height bound + R / cos(steepest)): no test can hold
-        if z > axis.z_cap_list[k] + R / math.sqrt(1.0 - axis.g_max * axis.g_max):
-            return None
-        s, beyond = centreline.closest_from_sample(axis, p, 2, k)
-        axis_point = centreline.point1(axis, s)
-        if beyond == 0.0:
-            lateral = math.hypot(x - axis_point[0], y - axis_point[1])
-            if lateral < R:
-                g = centreline.gradient1(axis, s)
-                top = axis_point[2] + math.sqrt(R * R - lateral * lateral) / math.sqrt(1.0 - g * g)
-                if z < top:
-                    return BELOW_PIPE_TOP
-        if z < axis_point[2] - 0.5 * self.D + clearance:
-            return BELOW_GROUND
-        return None
+        code = centreline.collision_code(self._axis, p, 0.5 * self.D, clearance, s_hint, NEAREST_WINDOW + self.D)
+        return (None, BELOW_PIPE_TOP, BELOW_GROUND)[code]
 
     def pieces(self, max_length: float = 0.25):
         """Straight axis pieces approximating the centreline.
