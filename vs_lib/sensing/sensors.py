@@ -317,7 +317,8 @@ class CameraSensor:
         outlier = rng.random() < pr.p_outlier if pr.p_outlier > 0 else False
         noise_chi = rng.normal(0.0, math.sqrt(pr.sigma2_chi), 2) if pr.sigma2_chi > 0 else np.zeros(2)
         noise_rho = rng.normal(0.0, pr.sigma_rho_px, 2) if pr.sigma_rho_px > 0 else np.zeros(2)
-        side, row_sel, sign, mag = rng.integers(2), rng.integers(3), rng.choice((-1.0, 1.0)), rng.uniform(0.5, 1.5)
+        # (-1, 1)[integers(2)]: the draw and the value of rng.choice((-1.0, 1.0)), at a seventh of its cost
+        side, row_sel, sign, mag = rng.integers(2), rng.integers(3), (-1.0, 1.0)[rng.integers(2)], rng.uniform(0.5, 1.5)
         dead = any(a <= t < b for a, b in pr.dead_windows)
         if self._in_burst or dropped or dead:
             self.last_event = EVENT_LOST
@@ -340,10 +341,12 @@ class CameraSensor:
             for row in rows_hit:
                 edge_x[row, side] += shift
             event = EVENT_OUTLIER
-        eta1 = np.array([edge_x[0].mean(), view.eta1[1]])
-        eta2 = np.array([edge_x[1].mean(), view.eta2[1]])
-        rho = cam.fu * (edge_x[0, 1] - edge_x[0, 0]) + noise_rho[0]
-        rho_f = cam.fu * (edge_x[1, 1] - edge_x[1, 0]) + noise_rho[1]
+        (x00, x01), (x10, x11) = edge_x.tolist()
+        eta1 = np.array([(x00 + x01) / 2, view.eta1[1]])          # the rows' means, as ndarray.mean forms them
+        eta2 = np.array([(x10 + x11) / 2, view.eta2[1]])
+        n_rho, n_rho_f = noise_rho.tolist()
+        rho = cam.fu * (x01 - x00) + n_rho
+        rho_f = cam.fu * (x11 - x10) + n_rho_f
         if rho <= 1.0 or rho_f <= 1.0:       # the false edge crossed the true one: nothing sensible detected
             self.last_event = EVENT_LOST
             return EVENT_LOST

@@ -3,8 +3,19 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
+
+
+def _finite(values) -> bool:
+    """``np.all(np.isfinite(values))``: by ``math.isfinite`` on a Python number or on the floats of a float64
+    array (a command's few entries: a tenth of the cost), by numpy for anything else."""
+    if isinstance(values, float):
+        return math.isfinite(values)
+    if type(values) is np.ndarray and values.dtype == np.float64:
+        return all(map(math.isfinite, values.ravel().tolist()))
+    return bool(np.all(np.isfinite(values)))
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -23,7 +34,7 @@ class CtbrCommand:
     omega: np.ndarray
 
     def is_finite(self) -> bool:
-        return bool(np.isfinite(self.c) and np.all(np.isfinite(self.omega)))
+        return _finite(self.c) and _finite(self.omega)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -42,4 +53,4 @@ class VelocityCommand:
     yaw_rate: float
 
     def is_finite(self) -> bool:
-        return bool(np.all(np.isfinite(self.v)) and np.isfinite(self.yaw_rate))
+        return _finite(self.v) and _finite(self.yaw_rate)
