@@ -508,3 +508,38 @@ def test_nearest_and_collision_along_a_flight(pipe):
             assert verdict == reference_collision(pipe, point)
             verdicts.add(verdict)
     assert verdicts == {None, "below pipe top", "below ground"}
+
+
+def test_height_caps_bound_the_axis_where_a_search_from_the_sample_can_land(pipe):
+    """No axis point within SAMPLE_REACH samples of sample k is above z_cap_list[k] (the collision shortcut's bound)."""
+    axis = pipe._axis
+    h, K = axis.spacing, axis.n_samples
+    reach = centreline.SAMPLE_REACH
+    s_fine = np.linspace(0.0, pipe.length, 40 * K)
+    z = np.array([centreline.point1(axis, s)[2] for s in s_fine])
+    for s, zs in zip(s_fine, z):
+        k_near = int(round(s / h))
+        for k in range(max(0, k_near - reach), min(K, k_near + reach + 1)):
+            if abs(s - k * h) <= reach * h:
+                assert zs <= axis.z_cap_list[k]
+    # and the bound is not loose by more than a few samples' rise (it must not hide a real collision test)
+    assert max(cap - zk for cap, zk in zip(axis.z_cap_list, axis.points[:, 2])) < 2.0 * h
+
+
+def test_collision_shortcut_agrees_with_the_full_test_near_the_pipe_top(pipe):
+    """Points just above and below the bound: the shortcut's verdict is the full test's (no hint and with one)."""
+    axis, half = pipe._axis, NEAREST_WINDOW + pipe.D
+    rng = np.random.default_rng(14)
+    s_true = rng.uniform(0.0, pipe.length, 1500)
+    points = pipe.point_at(s_true) + rng.normal(0.0, 0.4 * pipe.D, (1500, 3))
+    points[:, 2] = pipe.point_at(s_true)[:, 2] + rng.uniform(-0.6, 1.2, 1500) * pipe.D
+    verdicts = set()
+    for s, p in zip(s_true, points):
+        expected = reference_collision(pipe, p)
+        assert pipe.collision(p) == expected
+        s_hint = float(s + rng.normal(0.0, 0.2))
+        s_ref, beyond = reference_closest(axis, p, 2, s_hint, half)
+        k = centreline.closest_sample(axis, p, 2, s_hint, half)
+        assert centreline.closest_from_sample(axis, p, 2, k) == (s_ref, beyond)
+        verdicts.add(pipe.collision(p, s_hint=s_hint))
+    assert verdicts == {None, "below pipe top", "below ground"}

@@ -299,3 +299,13 @@ def test_the_runner_hands_the_controller_the_noisy_state():
     np.testing.assert_allclose(v_err.var(axis=0), 0.01, rtol=0.15)
     np.testing.assert_allclose(psi_err.var(axis=0), 0.01, rtol=0.15)
     assert np.all(np.array([m.omega for m in rec.meas]) == log.omega[:k])
+
+
+def test_median_is_numpys():
+    from vs_lib.sensing.silhouette import _median
+    rng = np.random.default_rng(3)
+    for n in range(1, 40):
+        x = rng.uniform(0.1, 0.3, n)
+        x[rng.integers(n)] = x[0]                      # a tie
+        assert _median(x) == float(np.median(x))
+    assert math.isnan(_median(np.array([0.2, np.nan, 0.1])))
