@@ -336,8 +336,11 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
         t = phys_step * dt_phys
         if progress is not None and k % ticks_per_report == 0:
             progress(t, sc.t_max)
-        # the state as floats (p, v, omega 3-tuples, R nested rows): the values of quad.p, .v, .omega, .R
-        p_f, v_f, R_f, omega_f = quad.state_floats()
+        # p as the array the pipeline's queries take, and its floats; v, omega (3-tuples) and R (nested
+        # rows) as the plant's floats, the values of quad.v, .omega and .R without building the arrays
+        p = quad.p
+        p_f = p.tolist()
+        _, v_f, R_f, omega_f = quad.state_floats()
         psi = quad.psi
         # ---- log the truth
         log.t[k] = t
@@ -348,7 +351,6 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
         if not _all_finite(p_f, v_f, omega_f, *R_f):
             failure = NON_FINITE_STATE
             break
-        p = np.array(p_f)
         s, q_axis, tangent, _dist = pipe.nearest_floats(p, s_hint)
         s_hint = s
         R_ticks[k] = R_f
