@@ -398,18 +398,27 @@ def silhouette_on_rows(camera: Camera, p_WB, R_WB, a, b, radius: float, ys):
         pc, g_cols = pc[good], g_cols[good]
         x_cross[side, pc, g_cols] = Px[side, pc, g_cols] / Pz[side, pc, g_cols]
         z_cross[side, pc, g_cols] = Pz[side, pc, g_cols]
-    flat_x = x_cross.reshape(-1, ys.size)
-    flat_z = z_cross.reshape(-1, ys.size)
-    finite = np.isfinite(flat_x)
-    found = finite.any(axis=0) & hit                 # the columns filled; the others stay NaN
-    lo = np.argmin(np.where(finite, flat_x, np.inf), axis=0)
-    hi = np.argmax(np.where(finite, flat_x, -np.inf), axis=0)
-    xs[0, found], zs[0, found] = flat_x[lo, cols][found], flat_z[lo, cols][found]
-    xs[1, found], zs[1, found] = flat_x[hi, cols][found], flat_z[hi, cols][found]
-    swap = xs[0] > xs[1]
-    xs[:, swap] = xs[::-1, swap]
-    zs[:, swap] = zs[::-1, swap]
-    return xs, zs
+    # Per row hit, the leftmost and the rightmost crossing (the first of equal ones, as argmin and argmax
+    # pick), on floats: a row's few dozen crossings cost less in a loop than in numpy's calls.
+    x_rows = x_cross.reshape(-1, ys.size).T.tolist()          # [row][side * P + piece]
+    z_rows = z_cross.reshape(-1, ys.size).T.tolist()
+    xs, zs = xs.tolist(), zs.tolist()
+    isfinite = math.isfinite
+    for row, row_hit in enumerate(hit.tolist()):
+        if not row_hit:
+            continue
+        xr = x_rows[row]
+        lo = hi = -1
+        for i, x in enumerate(xr):
+            if isfinite(x):
+                if lo < 0 or x < xr[lo]:
+                    lo = i
+                if hi < 0 or x > xr[hi]:
+                    hi = i
+        if lo >= 0:                                # else none crosses: the row keeps NaN
+            xs[0][row], zs[0][row] = xr[lo], z_rows[row][lo]
+            xs[1][row], zs[1][row] = xr[hi], z_rows[row][hi]
+    return np.array(xs), np.array(zs)             # xs[0] <= xs[1]: the smallest and the largest
 
 
 def observe_pipeline(camera: Camera, p_WB, R_WB, a, b, D: float, rows: FeatureRows) -> PipelineView:
