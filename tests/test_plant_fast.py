@@ -518,7 +518,7 @@ def test_height_caps_bound_the_axis_where_a_search_from_the_sample_can_land(pipe
     s_fine = np.linspace(0.0, pipe.length, 40 * K)
     z = np.array([centreline.point1(axis, s)[2] for s in s_fine])
     for s, zs in zip(s_fine, z):
-        k_near = int(round(s / h))
+        k_near = round(s / h)
         for k in range(max(0, k_near - reach), min(K, k_near + reach + 1)):
             if abs(s - k * h) <= reach * h:
                 assert zs <= axis.z_cap_list[k]

@@ -285,7 +285,7 @@ def _median(values: np.ndarray) -> float:
     """
     srt = sorted(values.tolist())
     n = len(srt)
-    if any(v != v for v in srt):
+    if any(math.isnan(v) for v in srt):
         return math.nan
     return srt[n // 2] if n % 2 else (srt[n // 2 - 1] + srt[n // 2]) / 2
 
