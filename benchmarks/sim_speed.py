@@ -4,7 +4,7 @@ Flies ``sim.run(scenarios.paper_sim(t_max=...), controller, seed)`` for each
 controller, several seeds each, and prints the median wall time and the
 real-time factor (simulated seconds per wall second), with and without the
 paper's wind. The first mission of an MPC builds (and on a new machine
-compiles, see vs_lib.controllers.compile_cache) its OCP; it is flown once
+compiles, see vs_lib.model.compile_cache) its OCP; it is flown once
 before the timed runs. The plant alone is measured by ``plant_speed.py``.
 
     python benchmarks/sim_speed.py [--repeats 3] [--t-max 20] [--controllers ibvs,eskf-pre-vmpc] [--no-wind]
