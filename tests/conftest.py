@@ -50,8 +50,41 @@ def _can_run(test_file: str) -> bool:
     return all(importlib.util.find_spec(m) is not None for m in ("nbclient", "nbconvert", "pdoc"))
 
 
+#: Share of the test files' run over which the notebooks are spread (:func:`spread_notebooks`).
+NOTEBOOK_SPAN = 0.75
+
+
+def spread_notebooks(items: list) -> list:
+    """The items with the notebooks spread evenly over the first :data:`NOTEBOOK_SPAN` of the test files' items.
+
+    A notebook is among the longest items (30-100 s in CI). Collected last, as `tests notebooks` collects
+    them, they are what pytest-xdist's workers hand out at the end, so the run ends with one worker
+    finishing a notebook while the other has nothing left. Spread out, the run ends on short tests.
+    A notebook goes in only between two test files, never inside one, so that a module's fixtures are
+    set up once; the order is the same in every worker, as the scheduler needs.
+    """
+    notebooks = [it for it in items if it.nodeid.startswith("notebooks/")]
+    rest = [it for it in items if not it.nodeid.startswith("notebooks/")]
+    if not notebooks or not rest:
+        return items
+    files = [it.nodeid.split("::")[0] for it in rest]
+    starts = [i for i in range(len(rest)) if i == 0 or files[i] != files[i - 1]]       # where a test file begins
+    out, done = [], 0
+    for k, nb in enumerate(notebooks):
+        want = (k + 0.5) * NOTEBOOK_SPAN * len(rest) / len(notebooks)
+        cut = max(done, min(starts, key=lambda s: abs(s - want)))    # the file boundary nearest to where it is due
+        out.extend(rest[done:cut])
+        out.append(nb)
+        done = cut
+    out.extend(rest[done:])
+    return out
+
+
 def pytest_collection_modifyitems(config, items):
-    """Deselect nbmake's run of a notebook of :data:`RUN_WHOLE_BY` when its test runs it."""
+    """Deselect nbmake's run of a notebook of :data:`RUN_WHOLE_BY` when its test runs it; spread the notebooks out.
+
+    See :func:`spread_notebooks` for the order.
+    """
     files = {item.nodeid.split("::")[0] for item in items}
     done_elsewhere = {nb for test, nbs in RUN_WHOLE_BY.items() if test in files and _can_run(test) for nb in nbs}
     twice = [item for item in items if item.nodeid.split("::")[0].startswith("notebooks/")
@@ -59,3 +92,4 @@ def pytest_collection_modifyitems(config, items):
     if twice:
         config.hook.pytest_deselected(items=twice)
         items[:] = [item for item in items if item not in twice]
+    items[:] = spread_notebooks(items)
