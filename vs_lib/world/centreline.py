@@ -309,6 +309,10 @@ def tangent_rate1(axis: SampledAxis, s: float):
 
 
 # ------------------------------------------------------------------ nearest point
+#: Collision reasons of :func:`collision` (and :meth:`vs_lib.world.pipeline.Pipeline.collision`).
+BELOW_PIPE_TOP = "below pipe top"
+BELOW_GROUND = "below ground"
+
 #: Newton steps of :func:`refine`: at most 3, the last one below 1e-6 m (what is left is ~kappa step^2), none
 #: where ``d/ds ((p(s) - q) . t(s)) = 1 - d kappa`` is below 0.1 (near a centre of curvature), within 2 samples.
 NEWTON_STEPS, NEWTON_TOLERANCE, NEWTON_MIN_SLOPE, NEWTON_REACH = 3, 1e-6, 0.1, 2
@@ -481,9 +485,9 @@ def closest_from_sample(axis: SampledAxis, p: np.ndarray, dims: int, k: int):
     return s, best_beyond
 
 
-def collision_code(axis: SampledAxis, p: np.ndarray, radius: float, clearance: float, s_hint,
-                   half_window: float) -> int:
-    """The test of :meth:`vs_lib.world.pipeline.Pipeline.collision`: 0 clear, 1 below the pipe's top, 2 below ground.
+def collision(axis: SampledAxis, p: np.ndarray, radius: float, clearance: float, s_hint,
+              half_window: float) -> str | None:
+    """The test of :meth:`vs_lib.world.pipeline.Pipeline.collision`: None, :data:`BELOW_PIPE_TOP` or :data:`BELOW_GROUND`.
 
     ``s`` is the horizontally closest point (:func:`closest_sample`, then :func:`closest_from_sample`)
     unless ``p`` is above the highest that the inflated pipe's top can be near the closest sample (the
@@ -506,13 +510,14 @@ def collision_code(axis: SampledAxis, p: np.ndarray, radius: float, clearance: f
 
     Returns
     -------
-    int
+    str or None
+        None when ``p`` is clear of both.
     """
     k = closest_sample(axis, p, 2, s_hint, half_window)
     x, y, z = p.tolist()
     R = radius + clearance
     if z > axis.z_cap_list[k] + R / math.sqrt(1.0 - axis.g_max * axis.g_max):
-        return 0
+        return None
     s, beyond = closest_from_sample(axis, p, 2, k)
     axis_point = point1(axis, s)
     if beyond == 0.0:
@@ -520,5 +525,5 @@ def collision_code(axis: SampledAxis, p: np.ndarray, radius: float, clearance: f
         if lateral < R:
             g = gradient1(axis, s)
             if z < axis_point[2] + math.sqrt(R * R - lateral * lateral) / math.sqrt(1.0 - g * g):
-                return 1
-    return 2 if z < axis_point[2] - radius + clearance else 0
+                return BELOW_PIPE_TOP
+    return BELOW_GROUND if z < axis_point[2] - radius + clearance else None

@@ -72,9 +72,8 @@ MAX_TURN_DEG = 360.0
 #: Largest sample spacing ``ds`` of the centreline, m.
 MAX_DS = 1.0
 
-#: Collision reasons returned by :meth:`Pipeline.collision`.
-BELOW_PIPE_TOP = "below pipe top"
-BELOW_GROUND = "below ground"
+#: Collision reasons returned by :meth:`Pipeline.collision` (defined beside the test, in centreline).
+BELOW_PIPE_TOP, BELOW_GROUND = centreline.BELOW_PIPE_TOP, centreline.BELOW_GROUND
 
 #: Half-width (m) of the arc-length window searched around ``s_hint`` by
 #: :meth:`Pipeline.nearest`, before adding the pipe diameter.
@@ -559,8 +558,7 @@ class Pipeline:
         clearance = float(clearance)
         if not (clearance >= 0 and math.isfinite(clearance)):
             raise ValueError(f"clearance must be >= 0 m, got {clearance}")
-        code = centreline.collision_code(self._axis, p, 0.5 * self.D, clearance, s_hint, NEAREST_WINDOW + self.D)
-        return (None, BELOW_PIPE_TOP, BELOW_GROUND)[code]
+        return centreline.collision(self._axis, p, 0.5 * self.D, clearance, s_hint, NEAREST_WINDOW + self.D)
 
     def pieces(self, max_length: float = 0.25):
         """Straight axis pieces approximating the centreline.
