@@ -8,6 +8,7 @@ import numpy as np
 
 from vs_lib import validation as check
 from vs_lib.model.unified import GRAVITY
+from vs_lib.vehicle import plant_function as PF
 from vs_lib.vehicle.mixer import _mix
 from vs_lib.vehicle.params import QuadrotorParams
 
@@ -38,6 +39,149 @@ def _rot_from_quat(qw, qx, qy, qz):
             (2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy)))
 
 
+def step_floats(k: tuple, s, c_cmd, omega_cmd, wind_W) -> tuple:
+    """One plant step on plain floats: the reference of the compiled step (see :class:`Quadrotor`).
+
+    Parameters
+    ----------
+    k : tuple
+        The plant's constants (:attr:`Quadrotor._constants`).
+    s : sequence of float (N_X,)
+        State in the layout of :mod:`vs_lib.vehicle.plant_function`: ``p`` (m), ``v`` (m/s),
+        ``q``, ``omega`` (rad/s), rotor thrusts (N), rate integrator (rad/s^2), ``omega_prev``.
+    c_cmd : float
+        Commanded collective thrust, N.
+    omega_cmd : array_like (3,)
+        Commanded body rates, rad/s.
+    wind_W : array_like (3,)
+        Wind velocity in W, m/s.
+
+    Returns
+    -------
+    tuple of float (N_X,)
+        The state after one step of ``dt``.
+    """
+    px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, T1, T2, T3, T4, ix, iy, iz, wpx, wpy, wpz = s
+    (dt, inv_dt, quarter_gain, tmin, tmax, half_range, decay, mean, a, kappa, inv4a, inv4k,
+     Jx, Jy, Jz, dt_iJx, dt_iJy, dt_iJz, inv_m, g,
+     kpx, kpy, kpz, kix, kiy, kiz, kdx, kdy, kdz, ilim, mrx, mry, mrz,
+     neg_kdragx, neg_kdragy, neg_kdragz, has_drag) = k
+    if type(omega_cmd) is np.ndarray:
+        omega_cmd = omega_cmd.tolist()
+    cx, cy, cz = omega_cmd
+    cx = float(cx)
+    cy = float(cy)
+    cz = float(cz)
+    if cx > mrx:
+        cx = mrx
+    elif cx < -mrx:
+        cx = -mrx
+    if cy > mry:
+        cy = mry
+    elif cy < -mry:
+        cy = -mry
+    if cz > mrz:
+        cz = mrz
+    elif cz < -mrz:
+        cz = -mrz
+
+    # 1. rate PID -> angular acceleration demand -> torque demand
+    ex, ey, ez = cx - wx, cy - wy, cz - wz
+    ix = ix + kix * ex * dt
+    iy = iy + kiy * ey * dt
+    iz = iz + kiz * ez * dt
+    if ix > ilim:
+        ix = ilim
+    elif ix < -ilim:
+        ix = -ilim
+    if iy > ilim:
+        iy = ilim
+    elif iy < -ilim:
+        iy = -ilim
+    if iz > ilim:
+        iz = ilim
+    elif iz < -ilim:
+        iz = -ilim
+    mx = Jx * (kpx * ex + ix - kdx * (wx - wpx) * inv_dt)
+    my = Jy * (kpy * ey + iy - kdy * (wy - wpy) * inv_dt)
+    mz = Jz * (kpz * ez + iz - kdz * (wz - wpz) * inv_dt)
+
+    # 2.-3. mixer with saturation priority roll/pitch > collective > yaw
+    d1, d2, d3, d4 = _mix(quarter_gain * float(c_cmd), mx * inv4a, my * inv4a, mz * inv4k,
+                          tmin, tmax, half_range)
+
+    # 4. motor lag, exact for the held demand; wrench from the step-mean thrust
+    m1 = d1 + (T1 - d1) * mean
+    m2 = d2 + (T2 - d2) * mean
+    m3 = d3 + (T3 - d3) * mean
+    m4 = d4 + (T4 - d4) * mean
+    nT1 = d1 + (T1 - d1) * decay
+    nT2 = d2 + (T2 - d2) * decay
+    nT3 = d3 + (T3 - d3) * decay
+    nT4 = d4 + (T4 - d4) * decay
+    Fz = m1 + m2 + m3 + m4
+    Mx = a * (-m1 + m2 + m3 - m4)
+    My = a * (-m1 + m2 - m3 + m4)
+    Mz = kappa * (-m1 - m2 + m3 + m4)
+
+    # 6a. rotational dynamics: J w_dot = M - w x J w (explicit Euler)
+    hx, hy, hz = Jx * wx, Jy * wy, Jz * wz
+    nx = wx + dt_iJx * (Mx - (wy * hz - wz * hy))
+    ny = wy + dt_iJy * (My - (wz * hx - wx * hz))
+    nz = wz + dt_iJz * (Mz - (wx * hy - wy * hx))
+
+    # 6b. attitude: q <- q (x) exp(dt * w_mid / 2)
+    ux = 0.5 * (wx + nx) * dt
+    uy = 0.5 * (wy + ny) * dt
+    uz = 0.5 * (wz + nz) * dt
+    ang2 = ux * ux + uy * uy + uz * uz
+    if ang2 > 1e-16:
+        ang = math.sqrt(ang2)
+        cw = math.cos(0.5 * ang)
+        sw = math.sin(0.5 * ang) / ang
+    else:                                      # series to O(ang^4)
+        cw = 1.0 - ang2 / 8.0
+        sw = 0.5 - ang2 / 48.0
+    bx, by, bz = sw * ux, sw * uy, sw * uz
+    rw = qw * cw - qx * bx - qy * by - qz * bz
+    rx_ = qw * bx + qx * cw + qy * bz - qz * by
+    ry_ = qw * by - qx * bz + qy * cw + qz * bx
+    rz_ = qw * bz + qx * by - qy * bx + qz * cw
+    inv_n = 1.0 / math.sqrt(rw * rw + rx_ * rx_ + ry_ * ry_ + rz_ * rz_)
+    rw *= inv_n
+    rx_ *= inv_n
+    ry_ *= inv_n
+    rz_ *= inv_n
+
+    # 5./6c. translational dynamics: thrust along the mean body z, drag, gravity
+    zx = (qx * qz + qw * qy) + (rx_ * rz_ + rw * ry_)        # (b3_old + b3_new) / 2
+    zy = (qy * qz - qw * qx) + (ry_ * rz_ - rw * rx_)
+    zz = 1.0 - (qx * qx + qy * qy) - (rx_ * rx_ + ry_ * ry_)
+    ft = Fz * inv_m
+    ax = ft * zx
+    ay = ft * zy
+    az = ft * zz - g
+    if has_drag:
+        wind = wind_W.tolist() if type(wind_W) is np.ndarray else wind_W
+        avx = vx - float(wind[0])
+        avy = vy - float(wind[1])
+        avz = vz - float(wind[2])
+        R00, R01, R02 = 1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)
+        R10, R11, R12 = 2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)
+        R20, R21, R22 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
+        fbx = neg_kdragx * (R00 * avx + R10 * avy + R20 * avz) * inv_m
+        fby = neg_kdragy * (R01 * avx + R11 * avy + R21 * avz) * inv_m
+        fbz = neg_kdragz * (R02 * avx + R12 * avy + R22 * avz) * inv_m
+        ax += R00 * fbx + R01 * fby + R02 * fbz
+        ay += R10 * fbx + R11 * fby + R12 * fbz
+        az += R20 * fbx + R21 * fby + R22 * fbz
+    nvx = vx + ax * dt
+    nvy = vy + ay * dt
+    nvz = vz + az * dt
+    return (px + 0.5 * (vx + nvx) * dt, py + 0.5 * (vy + nvy) * dt, pz + 0.5 * (vz + nvz) * dt,
+            nvx, nvy, nvz, rw, rx_, ry_, rz_, nx, ny, nz, nT1, nT2, nT3, nT4, ix, iy, iz, wx, wy, wz)
+
+
 # --------------------------------------------------------------------------- plant
 class Quadrotor:
     """Quadrotor plant: rate loop, mixer, motor lag, rigid-body dynamics.
@@ -49,6 +193,16 @@ class Quadrotor:
     physics_hz : float
         Physics (and rate-loop) rate, Hz (> 0, and fast enough that
         ``max(rate_kp) / physics_hz <= 0.5`` for the explicit rate loop).
+    compile_step : bool or None
+        Step in compiled C (:func:`vs_lib.vehicle.plant_function.plant_function`,
+        the same floats as :func:`step_floats`): None (default) when a C
+        compiler is on the PATH, False: the Python :func:`step_floats`.
+
+    Attributes
+    ----------
+    backend : str
+        How :meth:`step` runs: ``"compiled"``, ``"cached"`` (the C library,
+        compiled now or before) or ``"python ..."`` (:func:`step_floats`).
 
     Notes
     -----
@@ -57,9 +211,12 @@ class Quadrotor:
     cheaper to propagate and to renormalise than a matrix; :attr:`R` and
     :attr:`psi` are computed from it), body rates ``omega`` (B, rad/s), the
     four rotor thrusts (N) and the rate-loop integrator (3, rad/s^2), plus
-    the previous rate for the derivative term. Everything is held in plain
-    Python floats: one step costs a few microseconds in CPython, where small
-    numpy operations would cost ten times more.
+    the previous rate for the derivative term. They are held in one array
+    (:data:`vs_lib.vehicle.plant_function.N_X`, the layout of
+    :mod:`vs_lib.vehicle.plant_function`), the compiled step's input; the
+    step writes the next state into a second array, and the two swap roles
+    (about 2 us a step; the Python :func:`step_floats`, on plain floats,
+    about 30 us).
 
     **One step** of ``dt = 1 / physics_hz`` with the command held constant:
 
@@ -100,12 +257,10 @@ class Quadrotor:
     saturates (rotor thrust range, ``max_body_rate``) like any large one.
     """
 
-    __slots__ = ("params", "physics_hz", "dt", "n_steps",
-                 "_px", "_py", "_pz", "_vx", "_vy", "_vz", "_qw", "_qx", "_qy", "_qz",
-                 "_wx", "_wy", "_wz", "_T1", "_T2", "_T3", "_T4", "_ix", "_iy", "_iz",
-                 "_wpx", "_wpy", "_wpz", "_constants")
+    __slots__ = ("params", "physics_hz", "dt", "n_steps", "compile_step", "backend", "_constants",
+                 "_fun", "_x", "_xs", "_u", "_k", "_calls", "_parity", "_buffers")
 
-    def __init__(self, params: QuadrotorParams, physics_hz: float = 500.0):
+    def __init__(self, params: QuadrotorParams, physics_hz: float = 500.0, compile_step: bool | None = None):
         if not isinstance(params, QuadrotorParams):
             raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}")
         hz = check.positive("Quadrotor", "physics_hz", physics_hz, unit="Hz")
@@ -134,7 +289,46 @@ class Quadrotor:
                            Jx, Jy, Jz, dt * (1.0 / Jx), dt * (1.0 / Jy), dt * (1.0 / Jz), 1.0 / P.mass, GRAVITY,
                            *P.rate_kp, *P.rate_ki, *P.rate_kd, P.rate_integral_limit, *P.max_body_rate,
                            *(-k for k in P.drag_coeff), any(k > 0.0 for k in P.drag_coeff))
+        self.compile_step = compile_step
+        self._fun, self.backend = PF.plant_function(compile_step)
+        self._x = np.zeros(PF.N_X)
+        self._bind()
         self.reset()
+
+    def _bind(self) -> None:
+        """The state arrays and, when compiled, two buffers of the step function: ``_xs[i] -> _xs[1 - i]``.
+
+        ``_x`` is ``_xs[_parity]``, the current state (its values are kept);
+        the input ``_u`` and the constants ``_k`` are bound to both buffers.
+        """
+        x = self._x
+        self._parity = 0
+        if self._fun is None:
+            self._xs, self._calls, self._buffers = (x,), (None,), ()
+            return
+        self._u = np.zeros(PF.N_U)
+        self._k = np.array(self._constants, dtype=float)
+        self._xs = (x, np.zeros(PF.N_X))
+        buffers, calls = [], []
+        for i in (0, 1):
+            buf, call = self._fun.buffer()
+            buf.set_arg(0, memoryview(self._xs[i]))
+            buf.set_arg(1, memoryview(self._u))
+            buf.set_arg(2, memoryview(self._k))
+            buf.set_res(0, memoryview(self._xs[1 - i]))
+            buffers.append(buf)
+            calls.append(call)
+        self._buffers, self._calls = tuple(buffers), tuple(calls)
+
+    def __getstate__(self) -> dict:
+        # the CasADi buffers are not pickled, and a copy's arrays must not be the original's: bind again
+        return {"params": self.params, "physics_hz": self.physics_hz, "compile_step": self.compile_step,
+                "x": self._x.copy(), "n_steps": self.n_steps}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(state["params"], state["physics_hz"], state["compile_step"])
+        self._x[:] = state["x"]
+        self.n_steps = state["n_steps"]
 
     # ------------------------------------------------------------------ state
     def reset(self, p=(0.0, 0.0, 0.0), v=(0.0, 0.0, 0.0), psi=(0.0, 0.0, 0.0), omega=(0.0, 0.0, 0.0)):
@@ -155,15 +349,10 @@ class Quadrotor:
         for name, x in (("p", p), ("v", v), ("psi", psi), ("omega", omega)):
             a = check.finite_array("Quadrotor.reset", name, x, (3,), what="a vector")
             vals[name] = [float(t) for t in a]
-        self._px, self._py, self._pz = vals["p"]
-        self._vx, self._vy, self._vz = vals["v"]
-        self._qw, self._qx, self._qy, self._qz = _quat_from_euler(*vals["psi"])
-        self._wx, self._wy, self._wz = vals["omega"]
-        self._wpx, self._wpy, self._wpz = vals["omega"]
         P = self.params
         t_hover = min(max(P.weight / 4.0, P.rotor_thrust_min), P.rotor_thrust_max)
-        self._T1 = self._T2 = self._T3 = self._T4 = t_hover
-        self._ix = self._iy = self._iz = 0.0
+        self._x[:] = (*vals["p"], *vals["v"], *_quat_from_euler(*vals["psi"]), *vals["omega"],
+                      t_hover, t_hover, t_hover, t_hover, 0.0, 0.0, 0.0, *vals["omega"])
         self.n_steps = 0
 
     @property
@@ -174,22 +363,22 @@ class Quadrotor:
     @property
     def p(self) -> np.ndarray:
         """Position in W (3,), m."""
-        return np.array((self._px, self._py, self._pz))
+        return self._x[0:3].copy()
 
     @property
     def v(self) -> np.ndarray:
         """Velocity in W (3,), m/s."""
-        return np.array((self._vx, self._vy, self._vz))
+        return self._x[3:6].copy()
 
     @property
     def q(self) -> np.ndarray:
         """Attitude quaternion ``(w, x, y, z)`` (4,) of ``R_WB``, scalar first."""
-        return np.array((self._qw, self._qx, self._qy, self._qz))
+        return self._x[6:10].copy()
 
     @property
     def R(self) -> np.ndarray:
         """``R_WB`` (3, 3), body to world (the entries of :func:`_rot_from_quat`)."""
-        r0, r1, r2 = _rot_from_quat(self._qw, self._qx, self._qy, self._qz)
+        r0, r1, r2 = _rot_from_quat(*self._x[6:10].tolist())
         return np.array(r0 + r1 + r2).reshape(3, 3)     # from one flat tuple: cheaper than a nested one
 
     @property
@@ -200,7 +389,7 @@ class Quadrotor:
         quaternion as :attr:`R` does (so the same floats, without building the
         matrix).
         """
-        qw, qx, qy, qz = self._qw, self._qx, self._qy, self._qz
+        qw, qx, qy, qz = self._x[6:10].tolist()
         r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
         r10 = 2.0 * (qx * qy + qw * qz)
         r20 = 2.0 * (qx * qz - qw * qy)
@@ -212,17 +401,17 @@ class Quadrotor:
     @property
     def omega(self) -> np.ndarray:
         """Body rates in B (3,), rad/s."""
-        return np.array((self._wx, self._wy, self._wz))
+        return self._x[10:13].copy()
 
     @property
     def rotor_thrusts(self) -> np.ndarray:
         """Produced rotor thrusts (4,), N, in the order of :data:`ROTOR_LAYOUT`."""
-        return np.array((self._T1, self._T2, self._T3, self._T4))
+        return self._x[13:17].copy()
 
     @property
     def rate_integrator(self) -> np.ndarray:
         """Rate-loop integrator outputs (3,), rad/s^2."""
-        return np.array((self._ix, self._iy, self._iz))
+        return self._x[17:20].copy()
 
     def state_vector(self) -> np.ndarray:
         """``[p, v, psi, omega]`` (12,) copy: m, m/s, rad, rad/s."""
@@ -230,12 +419,13 @@ class Quadrotor:
 
     def state_floats(self):
         """``(p, v, R, omega)`` as plain tuples (R row-major, nested): the cheap way to feed an autopilot."""
-        return ((self._px, self._py, self._pz), (self._vx, self._vy, self._vz),
-                _rot_from_quat(self._qw, self._qx, self._qy, self._qz), (self._wx, self._wy, self._wz))
+        x = self._x.tolist()
+        return ((x[0], x[1], x[2]), (x[3], x[4], x[5]), _rot_from_quat(x[6], x[7], x[8], x[9]),
+                (x[10], x[11], x[12]))
 
     # ------------------------------------------------------------------ dynamics
     def step(self, c_cmd, omega_cmd, wind_W=(0.0, 0.0, 0.0)) -> None:
-        """Advance one physics step of ``dt = 1 / physics_hz`` (see the class notes).
+        """Advance one physics step of ``dt = 1 / physics_hz`` (see the class notes and :func:`step_floats`).
 
         Parameters
         ----------
@@ -247,132 +437,16 @@ class Quadrotor:
         wind_W : array_like (3,)
             Wind velocity in W, m/s, held over the step.
         """
-        (dt, inv_dt, quarter_gain, tmin, tmax, half_range, decay, mean, a, kappa, inv4a, inv4k,
-         Jx, Jy, Jz, dt_iJx, dt_iJy, dt_iJz, inv_m, g,
-         kpx, kpy, kpz, kix, kiy, kiz, kdx, kdy, kdz, ilim, mrx, mry, mrz,
-         neg_kdragx, neg_kdragy, neg_kdragz, has_drag) = self._constants
-        if type(omega_cmd) is np.ndarray:
-            omega_cmd = omega_cmd.tolist()
-        cx, cy, cz = omega_cmd
-        cx = float(cx)
-        cy = float(cy)
-        cz = float(cz)
-        if cx > mrx:
-            cx = mrx
-        elif cx < -mrx:
-            cx = -mrx
-        if cy > mry:
-            cy = mry
-        elif cy < -mry:
-            cy = -mry
-        if cz > mrz:
-            cz = mrz
-        elif cz < -mrz:
-            cz = -mrz
-        wx, wy, wz = self._wx, self._wy, self._wz
-
-        # 1. rate PID -> angular acceleration demand -> torque demand
-        ex, ey, ez = cx - wx, cy - wy, cz - wz
-        ix = self._ix + kix * ex * dt
-        iy = self._iy + kiy * ey * dt
-        iz = self._iz + kiz * ez * dt
-        if ix > ilim:
-            ix = ilim
-        elif ix < -ilim:
-            ix = -ilim
-        if iy > ilim:
-            iy = ilim
-        elif iy < -ilim:
-            iy = -ilim
-        if iz > ilim:
-            iz = ilim
-        elif iz < -ilim:
-            iz = -ilim
-        self._ix, self._iy, self._iz = ix, iy, iz
-        mx = Jx * (kpx * ex + ix - kdx * (wx - self._wpx) * inv_dt)
-        my = Jy * (kpy * ey + iy - kdy * (wy - self._wpy) * inv_dt)
-        mz = Jz * (kpz * ez + iz - kdz * (wz - self._wpz) * inv_dt)
-        self._wpx, self._wpy, self._wpz = wx, wy, wz
-
-        # 2.-3. mixer with saturation priority roll/pitch > collective > yaw
-        d1, d2, d3, d4 = _mix(quarter_gain * float(c_cmd), mx * inv4a, my * inv4a, mz * inv4k,
-                              tmin, tmax, half_range)
-
-        # 4. motor lag, exact for the held demand; wrench from the step-mean thrust
-        T1, T2, T3, T4 = self._T1, self._T2, self._T3, self._T4
-        m1 = d1 + (T1 - d1) * mean
-        m2 = d2 + (T2 - d2) * mean
-        m3 = d3 + (T3 - d3) * mean
-        m4 = d4 + (T4 - d4) * mean
-        self._T1 = d1 + (T1 - d1) * decay
-        self._T2 = d2 + (T2 - d2) * decay
-        self._T3 = d3 + (T3 - d3) * decay
-        self._T4 = d4 + (T4 - d4) * decay
-        Fz = m1 + m2 + m3 + m4
-        Mx = a * (-m1 + m2 + m3 - m4)
-        My = a * (-m1 + m2 - m3 + m4)
-        Mz = kappa * (-m1 - m2 + m3 + m4)
-
-        # 6a. rotational dynamics: J w_dot = M - w x J w (explicit Euler)
-        hx, hy, hz = Jx * wx, Jy * wy, Jz * wz
-        nx = wx + dt_iJx * (Mx - (wy * hz - wz * hy))
-        ny = wy + dt_iJy * (My - (wz * hx - wx * hz))
-        nz = wz + dt_iJz * (Mz - (wx * hy - wy * hx))
-        self._wx, self._wy, self._wz = nx, ny, nz
-
-        # 6b. attitude: q <- q (x) exp(dt * w_mid / 2)
-        qw, qx, qy, qz = self._qw, self._qx, self._qy, self._qz
-        ux = 0.5 * (wx + nx) * dt
-        uy = 0.5 * (wy + ny) * dt
-        uz = 0.5 * (wz + nz) * dt
-        ang2 = ux * ux + uy * uy + uz * uz
-        if ang2 > 1e-16:
-            ang = math.sqrt(ang2)
-            cw = math.cos(0.5 * ang)
-            sw = math.sin(0.5 * ang) / ang
-        else:                                      # series to O(ang^4)
-            cw = 1.0 - ang2 / 8.0
-            sw = 0.5 - ang2 / 48.0
-        bx, by, bz = sw * ux, sw * uy, sw * uz
-        rw = qw * cw - qx * bx - qy * by - qz * bz
-        rx_ = qw * bx + qx * cw + qy * bz - qz * by
-        ry_ = qw * by - qx * bz + qy * cw + qz * bx
-        rz_ = qw * bz + qx * by - qy * bx + qz * cw
-        inv_n = 1.0 / math.sqrt(rw * rw + rx_ * rx_ + ry_ * ry_ + rz_ * rz_)
-        rw *= inv_n
-        rx_ *= inv_n
-        ry_ *= inv_n
-        rz_ *= inv_n
-        self._qw, self._qx, self._qy, self._qz = rw, rx_, ry_, rz_
-
-        # 5./6c. translational dynamics: thrust along the mean body z, drag, gravity
-        zx = (qx * qz + qw * qy) + (rx_ * rz_ + rw * ry_)        # (b3_old + b3_new) / 2
-        zy = (qy * qz - qw * qx) + (ry_ * rz_ - rw * rx_)
-        zz = 1.0 - (qx * qx + qy * qy) - (rx_ * rx_ + ry_ * ry_)
-        ft = Fz * inv_m
-        vx, vy, vz = self._vx, self._vy, self._vz
-        ax = ft * zx
-        ay = ft * zy
-        az = ft * zz - g
-        if has_drag:
-            wind = wind_W.tolist() if type(wind_W) is np.ndarray else wind_W
-            avx = vx - float(wind[0])
-            avy = vy - float(wind[1])
-            avz = vz - float(wind[2])
-            R00, R01, R02 = 1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)
-            R10, R11, R12 = 2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)
-            R20, R21, R22 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
-            fbx = neg_kdragx * (R00 * avx + R10 * avy + R20 * avz) * inv_m
-            fby = neg_kdragy * (R01 * avx + R11 * avy + R21 * avz) * inv_m
-            fbz = neg_kdragz * (R02 * avx + R12 * avy + R22 * avz) * inv_m
-            ax += R00 * fbx + R01 * fby + R02 * fbz
-            ay += R10 * fbx + R11 * fby + R12 * fbz
-            az += R20 * fbx + R21 * fby + R22 * fbz
-        nvx = vx + ax * dt
-        nvy = vy + ay * dt
-        nvz = vz + az * dt
-        self._px += 0.5 * (vx + nvx) * dt
-        self._py += 0.5 * (vy + nvy) * dt
-        self._pz += 0.5 * (vz + nvz) * dt
-        self._vx, self._vy, self._vz = nvx, nvy, nvz
+        call = self._calls[self._parity]
+        if call is None:
+            self._x[:] = step_floats(self._constants, self._x.tolist(), c_cmd, omega_cmd, wind_W)
+        else:
+            u = self._u
+            u[0] = c_cmd
+            u[1:4] = omega_cmd
+            u[4:7] = wind_W
+            call()
+            self._parity ^= 1
+            self._x = self._xs[self._parity]
         self.n_steps += 1
+

@@ -1,0 +1,394 @@
+"""The plant step and the velocity autopilot's command as CasADi SX functions, compiled to C (same floats as Python).
+
+:class:`vs_lib.vehicle.plant.Quadrotor` and
+:class:`vs_lib.vehicle.autopilot.VelocityAutopilot` call these functions on
+arrays bound once (``Function.buffer``) when the system has a C compiler
+(:func:`vs_lib.model.compile_cache.compiled`, cached on disk by source hash,
+built with ``-ffp-contract=off``): about 1 us a call instead of about 30 us
+(plant) and 20 us (autopilot) in CPython. Their readable Python code
+(:func:`vs_lib.vehicle.plant.step_floats`,
+:meth:`vs_lib.vehicle.autopilot.VelocityAutopilot.command_floats`) is the
+reference and the fallback without a compiler; CasADi's virtual machine is
+not used here, as it would be slower than the Python floats.
+
+**Same floats.** Every expression below is the Python one, operation for
+operation and in Python's left-to-right order, with no fused multiply-adds,
+so the compiled step gives the bits that the Python step gives
+(``tests/test_plant_compiled.py`` checks it, signed zeros and NaN included):
+
+* each Python branch is a :func:`_select` on the very same comparison (so a
+  NaN takes the branch Python's comparison gives it, never ``fmin``/``fmax``);
+  ``casadi.if_else`` alone adds the two "if_else_zero" terms, which turns a
+  selected ``-0.0`` into ``+0.0``; :func:`_select` puts the sign back;
+* Python's floored ``%`` (:func:`_wrap_pi`) is C's ``fmod`` plus the divisor
+  when the remainder is negative (and ``+0.0`` for a zero remainder);
+* ``math.hypot`` is CPython's own algorithm (``vector_norm`` of
+  ``Modules/mathmodule.c`` in 3.10 and 3.11, :func:`_hypot`), not C's
+  ``hypot``, which differs in the last bit for about 1 input pair in 500.
+  On other Python versions :data:`HYPOT_MATCHES` is False and the autopilot
+  stays in Python;
+* ``sqrt``, ``sin``, ``cos``, ``atan2`` are the C library's, as in CPython.
+
+Where Python raises (``math.cos`` of an infinite angle, a zero quaternion
+norm) the C code gives inf or NaN instead, which the simulator's finite-state
+check ends the mission on ("non-finite state") at the next tick.
+
+Layouts: the plant state ``x`` (:data:`N_X`) is
+``[p (3); v (3); q (w, x, y, z) (4); omega (3); rotor thrusts (4); rate integrator (3); omega_prev (3)]``,
+its input ``u`` (:data:`N_U`) ``[c_cmd; omega_cmd (3); wind_W (3)]`` and its
+constants the tuple of :attr:`Quadrotor._constants` (:data:`N_CP`, the drag
+flag as 1.0 or 0.0). The autopilot's input ``a`` (:data:`N_A`) is
+``[v_cmd_W (3); yaw_rate_cmd; v (3); R (9, row-major); dt; integrator (3); yaw_sp; has_yaw_sp]``,
+its constants the tuple of :attr:`VelocityAutopilot._constants` then gravity and the
+smallest lift, m/s^2 (:data:`N_CA`),
+its output (:data:`N_AO`) ``[c_cmd; omega_cmd (3); integrator (3); yaw_sp]``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import sys
+
+import casadi as ca
+
+from vs_lib.model.compile_cache import DEFAULT_FLAGS, compiled, find_compiler
+
+#: Offsets in the plant state ``x``.
+X_P, X_V, X_Q, X_W, X_T, X_I, X_WP = 0, 3, 6, 10, 13, 17, 20
+N_X = 23
+N_U = 7
+N_CP = 37
+N_A = 22
+N_CA = 20
+N_AO = 8
+#: Compiler flags: no contraction into fused multiply-adds (Python rounds every product).
+FLAGS = (*DEFAULT_FLAGS, "-ffp-contract=off")
+#: Whether :func:`_hypot` is this Python's ``math.hypot`` (CPython 3.10 and 3.11's algorithm).
+HYPOT_MATCHES = sys.implementation.name == "cpython" and sys.version_info[:2] in ((3, 10), (3, 11))
+
+#: ``ldexp(1.0, 27) + 1.0``, Veltkamp's split constant in CPython's ``vector_norm``.
+_T27 = 134217729.0
+
+
+# --------------------------------------------------------------------------- exact Python semantics
+def _select(c, x, y):
+    """``x if c else y`` on SX, to the bit: a selected ``-0.0`` stays ``-0.0`` (``if_else`` alone gives ``+0.0``)."""
+    return ca.copysign(ca.if_else(c, x, y), ca.if_else(c, ca.copysign(1.0, x), ca.copysign(1.0, y)))
+
+
+def _clip_elif(x, lo, hi):
+    """``if x > hi: x = hi`` / ``elif x < lo: x = lo`` (NaN stays NaN)."""
+    return _select(x > hi, hi, _select(x < lo, lo, x))
+
+
+def _clip(x, lo, hi):
+    """:func:`vs_lib.vehicle.autopilot._clip`: ``if lo > x: x = lo``, then ``if hi < x: x = hi``."""
+    x = _select(lo > x, lo, x)
+    return _select(hi < x, hi, x)
+
+
+def _wrap_pi(a):
+    """:func:`vs_lib.vehicle.plant._wrap_pi`: ``(a + pi) % (2 pi) - pi`` with Python's floored ``%``."""
+    two_pi = 2.0 * math.pi
+    r = ca.fmod(a + math.pi, two_pi)
+    r = _select(r < 0.0, r + two_pi, _select(r == 0.0, 0.0, r))     # divisor > 0: the sign of the divisor
+    return r - math.pi
+
+
+def _split(x):
+    """Veltkamp's split ``x = hi + lo`` (hi with 26 bits), as ``vector_norm`` writes it."""
+    t = x * _T27
+    hi = t - (t - x)
+    return hi, x - hi
+
+
+def _add_exact(csum, frac, x):
+    """``csum += x`` with the rounding error added to ``frac`` (``vector_norm``'s compensated sum)."""
+    oldcsum = csum
+    csum = csum + x
+    return csum, frac + ((oldcsum - csum) + x)
+
+
+def _hypot(x, y):
+    """CPython 3.10/3.11's ``math.hypot(x, y)`` on SX (``vector_norm`` of ``Modules/mathmodule.c``, step for step).
+
+    The scale ``ldexp(1, -max_e)`` of ``frexp(max)`` is found as a power of two
+    from ``log`` and corrected by a factor 2 either way (exact); maxima below
+    ``2**-1024`` take CPython's other branch (divide by the maximum).
+    """
+    ax, ay = ca.fabs(x), ca.fabs(y)
+    mx = _select(ax > 0.0, ax, 0.0)
+    mx = _select(ay > mx, ay, mx)
+    e = ca.floor(ca.log(mx) / math.log(2.0)) + 1.0
+    scale = 2.0 ** (-e)
+    scale = _select(mx * scale >= 1.0, 0.5 * scale, _select(mx * scale < 0.5, 2.0 * scale, scale))
+    csum, frac1, frac2, frac3 = 1.0, 0.0, 0.0, 0.0
+    for v in (ax, ay):
+        hi, lo = _split(v * scale)
+        csum, frac1 = _add_exact(csum, frac1, hi * hi)
+        csum, frac2 = _add_exact(csum, frac2, 2.0 * hi * lo)
+        frac3 = frac3 + lo * lo
+    h = ca.sqrt(csum - 1.0 + (frac1 + frac2 + frac3))
+    hi, lo = _split(h)
+    csum, frac1 = _add_exact(csum, frac1, -hi * hi)
+    csum, frac2 = _add_exact(csum, frac2, -2.0 * hi * lo)
+    csum, frac3 = _add_exact(csum, frac3, -lo * lo)
+    normal = (h + (csum - 1.0 + (frac1 + frac2 + frac3)) / (2.0 * h)) / scale
+    csum, frac1 = 1.0, 0.0                             # max_e < -1023: divide by the maximum
+    for v in (ax, ay):
+        q = v / mx
+        csum, frac1 = _add_exact(csum, frac1, q * q)
+    tiny = mx * ca.sqrt(csum - 1.0 + frac1)
+    r = _select(mx < 2.0 ** -1024, tiny, normal)
+    r = _select(mx == 0.0, mx, r)
+    r = _select(ca.logic_or(ax != ax, ay != ay), math.nan, r)
+    return _select(mx == math.inf, mx, r)
+
+
+# --------------------------------------------------------------------------- plant
+def _mix(f, rx, ry, yz, tmin, tmax, half_range):
+    """:func:`vs_lib.vehicle.mixer._mix` on SX: four rotor thrust demands, N."""
+    s12 = rx + ry
+    s34 = rx - ry
+    a12, a34 = ca.fabs(s12), ca.fabs(s34)
+    s = _select(a34 > a12, a34, a12)
+    big = s > half_range
+    k = half_range / s
+    s12 = _select(big, s12 * k, s12)
+    s34 = _select(big, s34 * k, s34)
+    s = _select(big, half_range, s)
+    f = _select(f > tmax - s, tmax - s, f)
+    low = f - s < tmin
+    idle = f <= tmin
+    k = (f - tmin) / s
+    s12 = _select(low, _select(idle, 0.0, s12 * k), s12)
+    s34 = _select(low, _select(idle, 0.0, s34 * k), s34)
+    f = _select(low, _select(idle, tmin, f), f)
+    a12, a34 = ca.fabs(s12), ca.fabs(s34)
+    room_up, room_down = tmax - f - a34, f - a12 - tmin
+    y_hi = _select(room_down < room_up, room_down, room_up)
+    room_up, room_down = tmax - f - a12, f - a34 - tmin
+    y_lo = -_select(room_down < room_up, room_down, room_up)
+    yz = _clip_elif(yz, y_lo, y_hi)
+    return f - s12 - yz, f + s12 - yz, f + s34 + yz, f - s34 + yz
+
+
+def plant_step_expr(x, u, k):
+    """The next plant state (list of :data:`N_X` SX) of :func:`vs_lib.vehicle.plant.step_floats`.
+
+    Parameters
+    ----------
+    x : casadi.SX (N_X,)
+        State (see the module docstring).
+    u : casadi.SX (N_U,)
+        ``[c_cmd (N); omega_cmd (3, rad/s); wind_W (3, m/s)]``.
+    k : casadi.SX (N_CP,)
+        The plant's constants (:attr:`vs_lib.vehicle.plant.Quadrotor._constants`).
+    """
+    (dt, inv_dt, quarter_gain, tmin, tmax, half_range, decay, mean, a, kappa, inv4a, inv4k,
+     Jx, Jy, Jz, dt_iJx, dt_iJy, dt_iJz, inv_m, g,
+     kpx, kpy, kpz, kix, kiy, kiz, kdx, kdy, kdz, ilim, mrx, mry, mrz,
+     neg_kdragx, neg_kdragy, neg_kdragz, has_drag) = (k[i] for i in range(N_CP))
+    px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, T1, T2, T3, T4, ix0, iy0, iz0, wpx, wpy, wpz = (
+        x[i] for i in range(N_X))
+    c_cmd = u[0]
+    cx = _clip_elif(u[1], -mrx, mrx)
+    cy = _clip_elif(u[2], -mry, mry)
+    cz = _clip_elif(u[3], -mrz, mrz)
+
+    # 1. rate PID
+    ex, ey, ez = cx - wx, cy - wy, cz - wz
+    ix = _clip_elif(ix0 + kix * ex * dt, -ilim, ilim)
+    iy = _clip_elif(iy0 + kiy * ey * dt, -ilim, ilim)
+    iz = _clip_elif(iz0 + kiz * ez * dt, -ilim, ilim)
+    mx = Jx * (kpx * ex + ix - kdx * (wx - wpx) * inv_dt)
+    my = Jy * (kpy * ey + iy - kdy * (wy - wpy) * inv_dt)
+    mz = Jz * (kpz * ez + iz - kdz * (wz - wpz) * inv_dt)
+
+    # 2.-3. mixer
+    d1, d2, d3, d4 = _mix(quarter_gain * c_cmd, mx * inv4a, my * inv4a, mz * inv4k, tmin, tmax, half_range)
+
+    # 4. motor lag
+    m1 = d1 + (T1 - d1) * mean
+    m2 = d2 + (T2 - d2) * mean
+    m3 = d3 + (T3 - d3) * mean
+    m4 = d4 + (T4 - d4) * mean
+    nT = [d1 + (T1 - d1) * decay, d2 + (T2 - d2) * decay, d3 + (T3 - d3) * decay, d4 + (T4 - d4) * decay]
+    Fz = m1 + m2 + m3 + m4
+    Mx = a * (-m1 + m2 + m3 - m4)
+    My = a * (-m1 + m2 - m3 + m4)
+    Mz = kappa * (-m1 - m2 + m3 + m4)
+
+    # 6a. rotational dynamics
+    hx, hy, hz = Jx * wx, Jy * wy, Jz * wz
+    nx = wx + dt_iJx * (Mx - (wy * hz - wz * hy))
+    ny = wy + dt_iJy * (My - (wz * hx - wx * hz))
+    nz = wz + dt_iJz * (Mz - (wx * hy - wy * hx))
+
+    # 6b. attitude
+    ux = 0.5 * (wx + nx) * dt
+    uy = 0.5 * (wy + ny) * dt
+    uz = 0.5 * (wz + nz) * dt
+    ang2 = ux * ux + uy * uy + uz * uz
+    ang = ca.sqrt(ang2)
+    cw = _select(ang2 > 1e-16, ca.cos(0.5 * ang), 1.0 - ang2 / 8.0)
+    sw = _select(ang2 > 1e-16, ca.sin(0.5 * ang) / ang, 0.5 - ang2 / 48.0)
+    bx, by, bz = sw * ux, sw * uy, sw * uz
+    rw = qw * cw - qx * bx - qy * by - qz * bz
+    rx_ = qw * bx + qx * cw + qy * bz - qz * by
+    ry_ = qw * by - qx * bz + qy * cw + qz * bx
+    rz_ = qw * bz + qx * by - qy * bx + qz * cw
+    inv_n = 1.0 / ca.sqrt(rw * rw + rx_ * rx_ + ry_ * ry_ + rz_ * rz_)
+    rw, rx_, ry_, rz_ = rw * inv_n, rx_ * inv_n, ry_ * inv_n, rz_ * inv_n
+
+    # 5./6c. translational dynamics
+    zx = (qx * qz + qw * qy) + (rx_ * rz_ + rw * ry_)
+    zy = (qy * qz - qw * qx) + (ry_ * rz_ - rw * rx_)
+    zz = 1.0 - (qx * qx + qy * qy) - (rx_ * rx_ + ry_ * ry_)
+    ft = Fz * inv_m
+    ax = ft * zx
+    ay = ft * zy
+    az = ft * zz - g
+    avx, avy, avz = vx - u[4], vy - u[5], vz - u[6]
+    R00, R01, R02 = 1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)
+    R10, R11, R12 = 2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)
+    R20, R21, R22 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
+    fbx = neg_kdragx * (R00 * avx + R10 * avy + R20 * avz) * inv_m
+    fby = neg_kdragy * (R01 * avx + R11 * avy + R21 * avz) * inv_m
+    fbz = neg_kdragz * (R02 * avx + R12 * avy + R22 * avz) * inv_m
+    ax = _select(has_drag, ax + (R00 * fbx + R01 * fby + R02 * fbz), ax)
+    ay = _select(has_drag, ay + (R10 * fbx + R11 * fby + R12 * fbz), ay)
+    az = _select(has_drag, az + (R20 * fbx + R21 * fby + R22 * fbz), az)
+    nvx = vx + ax * dt
+    nvy = vy + ay * dt
+    nvz = vz + az * dt
+    return [px + 0.5 * (vx + nvx) * dt, py + 0.5 * (vy + nvy) * dt, pz + 0.5 * (vz + nvz) * dt,
+            nvx, nvy, nvz, rw, rx_, ry_, rz_, nx, ny, nz, *nT, ix, iy, iz, wx, wy, wz]
+
+
+# --------------------------------------------------------------------------- autopilot
+def autopilot_expr(a, k):
+    """The outputs (list of :data:`N_AO` SX) of :meth:`vs_lib.vehicle.autopilot.VelocityAutopilot.command_floats`.
+
+    Parameters
+    ----------
+    a : casadi.SX (N_A,)
+        Input (see the module docstring): m/s, rad/s, s, m/s^2, rad.
+    k : casadi.SX (N_CA,)
+        The autopilot's constants (:attr:`vs_lib.vehicle.autopilot.VelocityAutopilot._constants`),
+        then ``GRAVITY`` and ``_MIN_LIFT`` (m/s^2).
+    """
+    (m, kp_xy, ki_xy, kp_z, ki_z, ilim_xy, ilim_z, acc_xy, acc_up, acc_down, tan_tilt, c_max,
+     kp_rp, kp_yaw, integrate_yaw, max_rx, max_ry, max_rz, GRAVITY, _MIN_LIFT) = (k[i] for i in range(N_CA))
+    vcx, vcy, vcz, yaw_rate_cmd, vx, vy, vz = (a[i] for i in range(7))
+    R00, R01, R02, R10, R11, R12, R20, R21, R22 = (a[7 + i] for i in range(9))
+    dt, ix0, iy0, iz0, yaw_sp, has_yaw_sp = (a[16 + i] for i in range(6))
+
+    # 1. velocity PI
+    ex, ey, ez = vcx - vx, vcy - vy, vcz - vz
+    ix = ix0 + ki_xy * ex * dt
+    iy = iy0 + ki_xy * ey * dt
+    nrm = _hypot(ix, iy)
+    ix, iy = _select(nrm > ilim_xy, ix * (ilim_xy / nrm), ix), _select(nrm > ilim_xy, iy * (ilim_xy / nrm), iy)
+    iz = _clip(iz0 + ki_z * ez * dt, -ilim_z, ilim_z)
+    ax = kp_xy * ex
+    ay = kp_xy * ey
+    nrm = _hypot(ax, ay)
+    ax, ay = _select(nrm > acc_xy, ax * (acc_xy / nrm), ax), _select(nrm > acc_xy, ay * (acc_xy / nrm), ay)
+    ax = ax + ix
+    ay = ay + iy
+    az = _clip(kp_z * ez, -acc_down, acc_up) + iz
+
+    # 2. thrust vector, tilt limited
+    lift = az + GRAVITY
+    fx, fy, fz = m * ax, m * ay, m * _select(_MIN_LIFT > lift, _MIN_LIFT, lift)
+    fxy = _hypot(fx, fy)
+    fxy_max = fz * tan_tilt
+    fx, fy = _select(fxy > fxy_max, fx * (fxy_max / fxy), fx), _select(fxy > fxy_max, fy * (fxy_max / fxy), fy)
+
+    # 3. collective
+    c = _clip(fx * R02 + fy * R12 + fz * R22, 0.0, c_max)
+
+    # 4. reduced attitude
+    fn = ca.sqrt(fx * fx + fy * fy + fz * fz)
+    bx = (R00 * fx + R10 * fy + R20 * fz) / fn
+    by = (R01 * fx + R11 * fy + R21 * fz) / fn
+    bz = (R02 * fx + R12 * fy + R22 * fz) / fn
+    sin_t = _hypot(bx, by)
+    kt = ca.atan2(sin_t, bz) / sin_t
+    wx_c = _select(sin_t > 1e-12, kp_rp * (-by) * kt, 0.0)
+    wy_c = _select(sin_t > 1e-12, kp_rp * bx * kt, 0.0)
+
+    # 5. yaw
+    yaw = ca.atan2(R10, R00)
+    sp = _wrap_pi(_select(has_yaw_sp, yaw_sp, yaw) + yaw_rate_cmd * dt)
+    wz_c = _select(integrate_yaw, kp_yaw * _wrap_pi(sp - yaw) + yaw_rate_cmd, yaw_rate_cmd)
+
+    # 6. clip
+    return [c, _clip(wx_c, -max_rx, max_rx), _clip(wy_c, -max_ry, max_ry), _clip(wz_c, -max_rz, max_rz),
+            ix, iy, iz, _select(integrate_yaw, sp, yaw_sp)]
+
+
+# --------------------------------------------------------------------------- functions
+@contextlib.contextmanager
+def literal_sx():
+    """Build SX expressions as written: CasADi's on-the-fly simplifications off, restored after.
+
+    Those rewrite e.g. ``(a - (a + b)) + b`` to 0 (the rounding error that
+    :func:`_hypot`'s compensated sums keep) and ``x + 0`` to ``x`` (not so for
+    ``x = -0.0``), which would change the floats.
+    """
+    before = ca.GlobalOptions.getSimplificationOnTheFly()
+    ca.GlobalOptions.setSimplificationOnTheFly(False)
+    try:
+        yield
+    finally:
+        ca.GlobalOptions.setSimplificationOnTheFly(before)
+
+
+def build_plant_function() -> ca.Function:
+    """``quad_step(x (N_X), u (N_U), k (N_CP)) -> x_next (N_X)`` on SX."""
+    with literal_sx():
+        x, u, k = ca.SX.sym("x", N_X), ca.SX.sym("u", N_U), ca.SX.sym("k", N_CP)
+        out = ca.vertcat(*plant_step_expr(x, u, k))
+        return ca.Function("quad_step", [x, u, k], [out], ["x", "u", "k"], ["x_next"])
+
+
+def build_autopilot_function() -> ca.Function:
+    """``velocity_autopilot(a (N_A), k (N_CA)) -> out (N_AO)`` on SX."""
+    with literal_sx():
+        a, k = ca.SX.sym("a", N_A), ca.SX.sym("k", N_CA)
+        out = ca.vertcat(*autopilot_expr(a, k))
+        return ca.Function("velocity_autopilot", [a, k], [out], ["a", "k"], ["out"])
+
+
+_FUNCTIONS: dict = {}
+
+
+def _compiled_or_none(name: str, build, compile_: bool | None):
+    """``(compiled function or None, how)``: None (and why) without a compiler or when ``compile_`` is False."""
+    if compile_ is False:
+        return None, "python"
+    if find_compiler() is None:
+        return None, "python (no C compiler)"
+    if name not in _FUNCTIONS:
+        fun, how = compiled(build(), FLAGS)
+        _FUNCTIONS[name] = (fun, how) if not how.startswith("fallback") else (None, f"python ({how})")
+    return _FUNCTIONS[name]
+
+
+def plant_function(compile_: bool | None = None):
+    """The compiled plant step and how it runs (``"compiled"``, ``"cached"``), or ``(None, "python ...")``.
+
+    ``compile_``: None compiles when a C compiler is on the PATH; False keeps
+    the Python step. Never CasADi's virtual machine (slower than the Python floats).
+    """
+    return _compiled_or_none("quad_step", build_plant_function, compile_)
+
+
+def autopilot_function(compile_: bool | None = None):
+    """The compiled autopilot command and how it runs, or ``(None, "python ...")`` (see :func:`plant_function`)."""
+    if not HYPOT_MATCHES:
+        return None, "python (math.hypot of this Python is not CPython 3.10/3.11's)"
+    return _compiled_or_none("velocity_autopilot", build_autopilot_function, compile_)
