@@ -255,6 +255,9 @@ class Quadrotor:
     commands and the state): a NaN command or wind, or an infinite wind,
     propagates as NaN into the state; an infinite collective or rate command
     saturates (rotor thrust range, ``max_body_rate``) like any large one.
+    Where the Python step raises (``math.cos`` of an infinite angle), the
+    compiled one gives NaN, which the simulator's finite-state check catches
+    at the next tick.
     """
 
     __slots__ = ("params", "physics_hz", "dt", "n_steps", "compile_step", "backend", "_constants",
