@@ -1,7 +1,7 @@
 """The compiled plant step and autopilot command (vs_lib/vehicle/plant_function.py) against their Python references.
 
 The references are :func:`vs_lib.vehicle.plant.step_floats` and
-:meth:`vs_lib.vehicle.autopilot.VelocityAutopilot.command_floats`; the
+:meth:`vs_lib.vehicle.autopilot.VelocityAutopilot.command`; the
 compiled functions must give the same floats to the last bit (signed zeros
 included, NaN where the reference gives NaN), over random states, commands
 and winds and over inputs picked to take every branch: the rate clip, the
@@ -9,7 +9,9 @@ integrator clamps, the mixer's roll/pitch scaling, lowered collective, idle
 collective and yaw clip, the small-angle series of the attitude update, the
 drag flag, the tilt limit, the collective clip, the level-attitude branch,
 the yaw wrap both ways and the first call that sets the yaw setpoint.
-Without a C compiler the classes run the Python references.
+The fused ``Quadrotor.step_velocity`` (the autopilot's update, then the step)
+is checked against :func:`vs_lib.vehicle.plant.step_velocity` on the Python
+plant. Without a C compiler the plant runs the Python references.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from vs_lib.vehicle import plant_function as PF
 from vs_lib.vehicle.autopilot import VelocityAutopilot, VelocityAutopilotParams
 from vs_lib.vehicle.mixer import _mix
 from vs_lib.vehicle.params import QuadrotorParams
-from vs_lib.vehicle.plant import Quadrotor, _rot_from_quat, step_floats
+from vs_lib.vehicle.plant import Quadrotor, step_floats
 from vs_lib.world.pipeline import Pipeline
 
 needs_cc = pytest.mark.skipif(find_compiler() is None, reason="no C compiler")
@@ -183,29 +185,38 @@ def test_the_python_step_without_a_compiler(monkeypatch):
     monkeypatch.setattr(PF, "find_compiler", lambda: None)
     P = QuadrotorParams.iris()
     quad = Quadrotor(P, 500.0)
-    ap = VelocityAutopilot(P)
     assert quad.backend == "python (no C compiler)" and quad._fun is None
-    assert ap.backend.startswith("python") and ap._call is None
     quad.reset(p=(0.0, 0.0, 2.0), psi=(0.05, -0.03, 0.3))
     s = quad._x.copy()
-    c, w = ap.command((0.5, 0.0, 0.1), 0.2, *quad.state_floats())
-    quad.step(c, w, (0.0, 1.0, 0.0))
-    assert same_bits(quad._x, step_floats(quad._constants, s.tolist(), c, w, (0.0, 1.0, 0.0)))
-    assert quad.n_steps == 1
+    quad.step(P.weight, (0.1, 0.0, 0.2), (0.0, 1.0, 0.0))
+    assert same_bits(quad._x, step_floats(quad._constants, s.tolist(), P.weight, (0.1, 0.0, 0.2), (0.0, 1.0, 0.0)))
+    ap, twin = VelocityAutopilot(P), VelocityAutopilot(P)
+    s = quad._x.copy()
+    c, w = quad.step_velocity(ap, (0.5, 0.0, 0.1), 0.2)
+    c_ref, w_ref = twin.command((0.5, 0.0, 0.1), 0.2, *Quadrotor.state_floats(quad_at(P, s)))
+    assert c == c_ref and same_bits(w, w_ref) and quad.n_steps == 2
+
+
+def quad_at(P: QuadrotorParams, s: np.ndarray) -> Quadrotor:
+    """A Python plant in the state ``s``."""
+    quad = Quadrotor(P, 500.0, compile_step=False)
+    quad._x[:] = s
+    return quad
 
 
 def test_compile_false_keeps_python_and_gives_the_same_flight():
     P = QuadrotorParams.iris()
     quads = [Quadrotor(P, 500.0, compile_step=False), Quadrotor(P, 500.0)]
-    aps = [VelocityAutopilot(P, compile_command=False), VelocityAutopilot(P)]
-    assert quads[0].backend == "python" and aps[0].backend == "python"
+    aps = [VelocityAutopilot(P), VelocityAutopilot(P)]
+    assert quads[0].backend == "python"
     for quad in quads:
         quad.reset(p=(0.0, 0.0, 2.0), psi=(0.05, -0.03, 3.1))
     for step in range(400):
         for quad, ap in zip(quads, aps):
             if step % 2 == 0:
-                c, w = ap.command((1.0, -0.5, 0.2), 0.8, *quad.state_floats())
-            quad.step(c, w, (0.0, 2.0, 0.0))
+                c, w = quad.step_velocity(ap, (1.0, -0.5, 0.2), 0.8, 0.004, (0.0, 2.0, 0.0))
+            else:
+                quad.step(c, w, (0.0, 2.0, 0.0))
     assert same_bits(quads[0]._x, quads[1]._x)
     assert same_bits(aps[0].integrator, aps[1].integrator) and aps[0].yaw_sp == aps[1].yaw_sp
 
@@ -218,89 +229,120 @@ def test_a_copied_plant_steps_on_its_own_arrays():
     assert quad.n_steps == 0 and quad.p[2] == 2.0 and twin.p[2] != 2.0 and twin.backend == quad.backend
 
 
-# ----------------------------------------------------------------------------- autopilot
-def _random_R(rng):
-    q = rng.normal(0.0, 1.0, 4)
-    if rng.random() < 0.3:
-        q = np.array([1.0, 0.0, 0.0, rng.choice([0.0, rng.normal()])])
-    return _rot_from_quat(*(q / np.linalg.norm(q)).tolist())
+# ----------------------------------------------------------------------------- autopilot + step
+def _pair(P, prm):
+    """A compiled and a Python (quadrotor, autopilot) pair."""
+    fast = (Quadrotor(P, 500.0), VelocityAutopilot(P, prm))
+    ref = (Quadrotor(P, 500.0, compile_step=False), VelocityAutopilot(P, prm))
+    assert fast[0].backend in ("compiled", "cached") and ref[0].backend == "python"
+    return fast, ref
+
+
+def _agree(fast, ref, out_f, out_r) -> bool:
+    (qf, af), (qr, ar) = fast, ref
+    return (same_bits([out_f[0], *out_f[1], *af.integrator], [out_r[0], *out_r[1], *ar.integrator])
+            and same_bits(qf._x, qr._x) and (af.yaw_sp is None) == (ar.yaw_sp is None)
+            and same_bits(af.yaw_sp or 0.0, ar.yaw_sp or 0.0))
 
 
 @needs_cc
 @needs_hypot
 @pytest.mark.parametrize("yaw_mode", ["integrate", "rate"])
-def test_compiled_command_equals_the_python_command_to_the_bit(yaw_mode):
+def test_compiled_step_velocity_equals_the_python_autopilot_and_step_to_the_bit(yaw_mode):
+    """``Quadrotor.step_velocity`` compiled against ``step_velocity``: ``VelocityAutopilot.command``, then ``step_floats``."""
     P = QuadrotorParams.iris()
     prm = VelocityAutopilotParams(yaw_mode=yaw_mode)
-    fast, ref = VelocityAutopilot(P, prm), VelocityAutopilot(P, prm, compile_command=False)
-    assert fast.backend in ("compiled", "cached")
+    fast, ref = _pair(P, prm)
     rng = np.random.default_rng(11)
     branches = set()
+    c_max = fast[1].compiled_constants[11]
     for i in range(4000):
         if i % 40 == 0:
-            fast.reset()
-            ref.reset()
+            fast[1].reset()
+            ref[1].reset()
             if yaw_mode == "integrate":
                 branches.add("first call")
-        R = _random_R(rng)
+        s = random_state(rng, P)
+        if rng.random() < 0.3:                                   # level, heading only
+            s[6:10] = (1.0, 0.0, 0.0, 0.0) if rng.random() < 0.5 else (math.cos(0.3), 0.0, 0.0, math.sin(0.3))
+        s[3:6] *= rng.choice([0.0, 1.0])
+        fast[0]._x[:] = s
+        ref[0]._x[:] = s
         v_cmd = rng.normal(0.0, 3.0, 3) * rng.choice([0.0, 1.0, 10.0])
-        v = rng.normal(0.0, 3.0, 3) * rng.choice([0.0, 1.0])
         yaw_rate = rng.normal(0.0, 2.0) * rng.choice([0.0, 1.0, 100.0])
         dt = rng.choice([None, 0.004, 0.5])
-        if rng.random() < 0.1 and yaw_mode == "integrate" and ref.yaw_sp is not None:
+        if rng.random() < 0.1 and yaw_mode == "integrate" and ref[1].yaw_sp is not None:
             sp = rng.choice([math.pi - 1e-3, -math.pi + 1e-3])       # the wrap, both ways
-            fast.yaw_sp = ref.yaw_sp = sp
+            fast[1].yaw_sp = ref[1].yaw_sp = sp
             yaw_rate = math.copysign(1.0, sp)
             dt = 0.01
             branches.add("wrap +" if sp > 0 else "wrap -")
-        before = (ref.integrator, ref.yaw_sp)
-        c_f, w_f = fast.command(v_cmd, yaw_rate, None, v, R, None, dt)
-        c_r, w_r = ref.command(v_cmd, yaw_rate, None, v.tolist(), R, None, dt)
-        assert same_bits([c_f, *w_f, *fast.integrator], [c_r, *w_r, *ref.integrator]), (before, v_cmd, v, R, dt)
-        assert (fast.yaw_sp is None) == (ref.yaw_sp is None) and same_bits(fast.yaw_sp or 0.0, ref.yaw_sp or 0.0)
-        lim = fast.params.vel_integral_limit_xy
-        if math.isclose(math.hypot(*ref.integrator[:2]), lim, rel_tol=1e-12):
+        wind = rng.normal(0.0, 3.0, 3)
+        out_f = fast[0].step_velocity(fast[1], v_cmd, yaw_rate, dt, wind)
+        out_r = ref[0].step_velocity(ref[1], v_cmd, yaw_rate, dt, wind)
+        assert _agree(fast, ref, out_f, out_r), (s.tolist(), v_cmd, yaw_rate, dt)
+        lim = prm.vel_integral_limit_xy
+        if math.isclose(math.hypot(*ref[1].integrator[:2]), lim, rel_tol=1e-12):
             branches.add("integrator clamp")
-        if c_r == 0.0 or c_r == fast._constants[11]:
+        if out_r[0] == 0.0 or out_r[0] == c_max:
             branches.add("collective clip")
-        if any(abs(x) == m for x, m in zip(w_r, prm.max_rate)):
+        if any(abs(x) == m for x, m in zip(out_r[1], prm.max_rate)):
             branches.add("rate clip")
-        if w_r[0] == 0.0 and w_r[1] == 0.0:
+        if out_r[1][0] == 0.0 and out_r[1][1] == 0.0:
             branches.add("level")
     expected = {"integrator clamp", "collective clip", "rate clip", "level"}
     if yaw_mode == "integrate":
         expected |= {"first call", "wrap +", "wrap -"}
     assert branches >= expected
+    # a plain step after step_velocity uses its own command again, not the autopilot's
+    for quad in (fast[0], ref[0]):
+        quad.step(P.weight, (0.3, 0.0, 0.0), (0.0, 0.0, 0.0))
+    assert same_bits(fast[0]._x, ref[0]._x)
 
 
 @needs_cc
 @needs_hypot
-def test_compiled_command_tilt_limit_and_nan_as_python():
+def test_compiled_step_velocity_tilt_limit_and_nan_as_python():
     P = QuadrotorParams.iris()
-    fast, ref = VelocityAutopilot(P), VelocityAutopilot(P, compile_command=False)
-    level = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    fast, ref = _pair(P, VelocityAutopilotParams())
     outputs = {}
     for v_cmd in ((30.0, -20.0, 0.0), (0.0, 0.0, -50.0), (math.nan, 0.0, 0.0), (0.0, 0.0, math.inf)):
-        fast.reset()
-        ref.reset()
-        out_f = fast.command(v_cmd, 0.0, None, (0.0, 0.0, 0.0), level, None)
-        out_r = ref.command(v_cmd, 0.0, None, (0.0, 0.0, 0.0), level, None)
-        assert same_bits([out_f[0], *out_f[1]], [out_r[0], *out_r[1]])
-        assert same_bits(fast.integrator, ref.integrator)
-        outputs[v_cmd] = np.array([out_f[0], *out_f[1], *fast.integrator])
-    assert np.isnan(outputs[(math.nan, 0.0, 0.0)]).any()                 # a NaN command stays NaN
-    assert np.isfinite(outputs[(0.0, 0.0, math.inf)]).all()              # an infinite one saturates
+        for quad, ap in (fast, ref):
+            quad.reset(p=(0.0, 0.0, 2.0))
+            ap.reset()
+        out_f = fast[0].step_velocity(fast[1], v_cmd, 0.0)
+        out_r = ref[0].step_velocity(ref[1], v_cmd, 0.0)
+        assert _agree(fast, ref, out_f, out_r)
+        outputs[v_cmd] = np.array([out_f[0], *out_f[1], *fast[1].integrator])
+        if v_cmd[0] != v_cmd[0]:
+            assert np.isnan(fast[0].v).all()                                 # a NaN command reaches the state
+    assert np.isnan(outputs[(math.nan, 0.0, 0.0)]).any()
+    assert np.isfinite(outputs[(0.0, 0.0, math.inf)]).all()                                # an infinite one saturates
     # the tilt limit: integrators at their limit and a descent tilt the demand past 45 deg; from a body
     # tilted 40 deg the same way, the pitch-rate command turns it by the last 5 deg
-    b = math.radians(40.0)
-    tilted = ((math.cos(b), 0.0, math.sin(b)), (0.0, 1.0, 0.0), (-math.sin(b), 0.0, math.cos(b)))
-    for ap in (fast, ref):
+    for quad, ap in (fast, ref):
+        quad.reset(p=(0.0, 0.0, 2.0), psi=(0.0, math.radians(40.0), 0.0))
         ap.reset()
         ap._ix = 5.0
-    out_f = fast.command((30.0, 0.0, -50.0), 0.0, None, (0.0, 0.0, 0.0), tilted, None)
-    out_r = ref.command((30.0, 0.0, -50.0), 0.0, None, (0.0, 0.0, 0.0), tilted, None)
-    assert same_bits([out_f[0], *out_f[1]], [out_r[0], *out_r[1]])
-    assert out_f[1][1] == pytest.approx(fast.params.att_kp_rp * math.radians(5.0), rel=1e-9)
+    out_f = fast[0].step_velocity(fast[1], (30.0, 0.0, -50.0), 0.0)
+    out_r = ref[0].step_velocity(ref[1], (30.0, 0.0, -50.0), 0.0)
+    assert _agree(fast, ref, out_f, out_r)
+    assert out_f[1][1] == pytest.approx(fast[1].params.att_kp_rp * math.radians(5.0), rel=1e-9)
+
+
+def test_step_velocity_is_the_autopilot_then_the_step():
+    """The reference itself: ``command`` on ``state_floats``, then ``step`` with its output (the runner's old loop)."""
+    P = QuadrotorParams.iris()
+    quad, ap = Quadrotor(P, 500.0), VelocityAutopilot(P)
+    twin, ap_twin = Quadrotor(P, 500.0, compile_step=False), VelocityAutopilot(P)
+    for q in (quad, twin):
+        q.reset(p=(0.0, 0.0, 2.0), psi=(0.05, -0.03, 3.1))
+    for k in range(50):
+        out = quad.step_velocity(ap, (1.0, -0.5, 0.2), 0.8, 0.004, (0.0, 2.0, 0.0))
+        c, w = ap_twin.command((1.0, -0.5, 0.2), 0.8, *twin.state_floats(), dt=0.004)
+        twin.step(c, w, (0.0, 2.0, 0.0))
+        assert out[0] == c and same_bits(out[1], w)
+    assert same_bits(quad._x, twin._x) and ap.yaw_sp == ap_twin.yaw_sp
 
 
 # ----------------------------------------------------------------------------- the runner's guard
@@ -309,10 +351,17 @@ class _BlowUp(Quadrotor):
 
     __slots__ = ()
 
-    def step(self, c_cmd, omega_cmd, wind_W=(0.0, 0.0, 0.0)):
+    def _blow_up(self):
         if self.n_steps == int(self.physics_hz):
             self._x[3:6] = 1e308
+
+    def step(self, c_cmd, omega_cmd, wind_W=(0.0, 0.0, 0.0)):
+        self._blow_up()
         super().step(c_cmd, omega_cmd, wind_W)
+
+    def step_velocity(self, autopilot, v_cmd_W, yaw_rate_cmd, dt=None, wind_W=(0.0, 0.0, 0.0)):
+        self._blow_up()
+        return super().step_velocity(autopilot, v_cmd_W, yaw_rate_cmd, dt, wind_W)
 
 
 @pytest.mark.parametrize("compile_step", [None, False])

@@ -69,7 +69,7 @@ from vs_lib.sim.log import (
 from vs_lib.sim.metrics import compute_metrics
 from vs_lib.vehicle.autopilot import VelocityAutopilot
 from vs_lib.vehicle.commands import CtbrCommand, VelocityCommand
-from vs_lib.vehicle.plant import Quadrotor
+from vs_lib.vehicle.plant import Quadrotor, step_velocity
 from vs_lib.vehicle.protocol import PlantFactory
 
 
@@ -314,6 +314,14 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
     # The velocity autopilot runs on the physics grid at (about) its own rate, on the
     # true state: it stands for PX4's loop on its onboard estimate.
     n_ap = max(1, int(round(sc.physics_hz / sc.autopilot.rate_hz)))
+    dt_ap = n_ap * dt_phys
+    # the autopilot's update and the physics step that follows it: one compiled call for the
+    # quadrotor (Quadrotor.step_velocity), state_floats -> command -> step for any other plant
+    if isinstance(quad, Quadrotor):
+        autopilot_step = quad.step_velocity
+    else:
+        def autopilot_step(autopilot, v_cmd_W, yaw_rate_cmd, dt, wind_W):
+            return step_velocity(quad, autopilot, v_cmd_W, yaw_rate_cmd, dt, wind_W)
     n_ticks = int(math.ceil(sc.t_max / dt_tick)) + 1
     log = Log.allocate(n_ticks)
     R_ticks = np.full((n_ticks, 3, 3), np.nan)    # R_WB at each tick, for the ground truth after the flight
@@ -426,15 +434,14 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
         try:
             for i_sub in range(n_sub):
                 tp = phys_step * dt_phys
-                if vel_cmd is not None and phys_step % n_ap == 0:
-                    qp, qv, qR, qw = quad.state_floats()
-                    c_cmd, w_cmd = autopilot.command(vel_cmd.v, vel_cmd.yaw_rate, p=qp, v=qv, R=qR, omega=qw,
-                                                     dt=n_ap * dt_phys)
                 if i_sub > 0 and tp >= next_capture - 1e-9:
                     capture(tp, quad.p, quad.R, s)
                     next_capture += cam_period
                 w = wind.velocity(tp, quad.p)
-                quad.step(c_cmd, w_cmd, w)
+                if vel_cmd is not None and phys_step % n_ap == 0:     # the autopilot on the true state, then the step
+                    c_cmd, w_cmd = autopilot_step(autopilot, vel_cmd.v, vel_cmd.yaw_rate, dt_ap, w)
+                else:
+                    quad.step(c_cmd, w_cmd, w)
                 phys_step += 1
         except ArithmeticError as exc:   # an overflow in the plant, the wind or the autopilot
             failure = f"{NON_FINITE_STATE} ({type(exc).__name__}: {exc})"

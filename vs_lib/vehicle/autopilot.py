@@ -9,7 +9,6 @@ import numpy as np
 
 from vs_lib import validation as check
 from vs_lib.model.unified import GRAVITY
-from vs_lib.vehicle import plant_function as PF
 from vs_lib.vehicle.params import QuadrotorParams, _floats3
 from vs_lib.vehicle.plant import _wrap_pi
 
@@ -135,19 +134,6 @@ class VelocityAutopilot:
         know ``thrust_map_gain``; its vertical integrator absorbs the error.
     ap_params : VelocityAutopilotParams, optional
         Gains and limits (defaults: PX4's).
-    compile_command : bool or None
-        Run :meth:`command` in compiled C
-        (:func:`vs_lib.vehicle.plant_function.autopilot_function`, the same
-        floats as :meth:`command_floats`): None (default) when a C compiler
-        is on the PATH, False: the Python :meth:`command_floats`.
-
-    Attributes
-    ----------
-    backend : str
-        How :meth:`command` runs: ``"compiled"``, ``"cached"`` or ``"python ..."``.
-    yaw_sp : float or None
-        The yaw setpoint, rad (None before the first call after :meth:`reset`
-        and in the ``"rate"`` yaw mode).
 
     Notes
     -----
@@ -172,8 +158,7 @@ class VelocityAutopilot:
     6. Body-rate command clipped to ``max_rate``.
     """
 
-    def __init__(self, quad_params: QuadrotorParams, ap_params: VelocityAutopilotParams | None = None,
-                 compile_command: bool | None = None):
+    def __init__(self, quad_params: QuadrotorParams, ap_params: VelocityAutopilotParams | None = None):
         if not isinstance(quad_params, QuadrotorParams):
             raise TypeError(f"quad_params must be a QuadrotorParams, got {type(quad_params).__name__}")
         if ap_params is None:
@@ -189,39 +174,33 @@ class VelocityAutopilot:
                            P.vel_integral_limit_xy, P.vel_integral_limit_z, P.max_acc_xy, P.max_acc_up,
                            P.max_acc_down, math.tan(P.max_tilt), 4.0 * quad_params.rotor_thrust_max,
                            P.att_kp_rp, P.att_kp_yaw, P.yaw_mode == "integrate", *P.max_rate)
-        self.compile_command = compile_command
-        self._fun, self.backend = PF.autopilot_function(compile_command)
-        self._bind()
         self.reset()
-
-    def _bind(self) -> None:
-        """The compiled command's input ``_a``, constants ``_k`` and output ``_out``, bound to one buffer."""
-        self._call = None
-        if self._fun is None:
-            return
-        self._a = np.zeros(PF.N_A)
-        self._a_R = self._a[7:16].reshape(3, 3)
-        self._k = np.array((*self._constants, GRAVITY, _MIN_LIFT), dtype=float)
-        self._out = np.zeros(PF.N_AO)
-        self._buffer, self._call = self._fun.buffer()
-        self._buffer.set_arg(0, memoryview(self._a))
-        self._buffer.set_arg(1, memoryview(self._k))
-        self._buffer.set_res(0, memoryview(self._out))
-
-    def __getstate__(self) -> dict:
-        # the CasADi buffer is not pickled, and a copy must not write into the original's arrays: bind again
-        return {k: v for k, v in self.__dict__.items()
-                if k not in ("_fun", "_a", "_a_R", "_k", "_out", "_buffer", "_call")}
-
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state)
-        self._fun, _ = PF.autopilot_function(self.compile_command)
-        self._bind()
 
     def reset(self) -> None:
         """Zero the velocity integrators and forget the yaw setpoint."""
         self._ix = self._iy = self._iz = 0.0
         self.yaw_sp = None
+
+    def memory(self) -> tuple:
+        """``(ix, iy, iz, yaw_sp, has_yaw_sp)`` as floats: the integrators (m/s^2), the yaw setpoint (rad, 0.0 if none), 1.0 or 0.0.
+
+        With :meth:`set_memory` and :attr:`compiled_constants`, what
+        :meth:`vs_lib.vehicle.plant.Quadrotor.step_velocity` runs this autopilot's
+        compiled copy (:func:`vs_lib.vehicle.plant_function.autopilot_expr`) on.
+        """
+        sp = self.yaw_sp
+        return self._ix, self._iy, self._iz, 0.0 if sp is None else sp, 0.0 if sp is None else 1.0
+
+    def set_memory(self, ix: float, iy: float, iz: float, yaw_sp: float) -> None:
+        """Set the integrators (m/s^2) and, in the ``"integrate"`` yaw mode, the yaw setpoint (rad) after a compiled update."""
+        self._ix, self._iy, self._iz = ix, iy, iz
+        if self._constants[14]:                    # "integrate": the setpoint is kept (None in "rate" mode)
+            self.yaw_sp = yaw_sp
+
+    @property
+    def compiled_constants(self) -> tuple:
+        """The constants of :meth:`command` then gravity and the smallest lift (m/s^2), as the compiled copy takes them."""
+        return (*self._constants, GRAVITY, _MIN_LIFT)
 
     @property
     def integrator(self) -> np.ndarray:
@@ -229,52 +208,7 @@ class VelocityAutopilot:
         return np.array((self._ix, self._iy, self._iz))
 
     def command(self, v_cmd_W, yaw_rate_cmd, p, v, R, omega, dt: float | None = None):
-        """One autopilot update: :meth:`command_floats`, compiled when :attr:`backend` says so (same floats).
-
-        Parameters
-        ----------
-        v_cmd_W : array_like (3,)
-            Commanded velocity in W, m/s.
-        yaw_rate_cmd : float
-            Commanded yaw rate, rad/s.
-        p : array_like (3,)
-            Position in W, m (unused: a velocity controller; kept for the
-            common state signature).
-        v : array_like (3,)
-            Velocity in W, m/s.
-        R : array_like (3, 3)
-            ``R_WB``.
-        omega : array_like (3,)
-            Body rates, rad/s (unused; kept for the common state signature).
-        dt : float, optional
-            Time since the last call, s; default ``1 / rate_hz``.
-
-        Returns
-        -------
-        c_cmd : float
-            Collective thrust command, N.
-        omega_cmd : ndarray (3,)
-            Body-rate command, rad/s.
-        """
-        call = self._call
-        if call is None:
-            return self.command_floats(v_cmd_W, yaw_rate_cmd, p, v, R, omega, dt)
-        a = self._a
-        a[0:3] = v_cmd_W
-        a[3] = yaw_rate_cmd
-        a[4:7] = v
-        self._a_R[...] = R
-        sp = self.yaw_sp
-        a[16:22] = (self.dt if dt is None else dt, self._ix, self._iy, self._iz,
-                    0.0 if sp is None else sp, 0.0 if sp is None else 1.0)
-        call()
-        c, wx, wy, wz, self._ix, self._iy, self._iz, sp = self._out.tolist()
-        if self._constants[14]:                   # yaw_mode "integrate": the setpoint is kept
-            self.yaw_sp = sp
-        return c, np.array((wx, wy, wz))
-
-    def command_floats(self, v_cmd_W, yaw_rate_cmd, p, v, R, omega, dt: float | None = None):
-        """One autopilot update on plain Python floats: the reference of the compiled :meth:`command`.
+        """One autopilot update.
 
         Parameters
         ----------

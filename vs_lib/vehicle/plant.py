@@ -29,14 +29,8 @@ def _quat_from_euler(phi: float, beta: float, alpha: float):
             sy * cp * cr - cy * sp * sr)
 
 
-def _rot_from_quat(qw, qx, qy, qz):
-    """Rotation matrix of a unit quaternion as a nested tuple (row-major)."""
-    xx, yy, zz = qx * qx, qy * qy, qz * qz
-    xy, xz, yz = qx * qy, qx * qz, qy * qz
-    wx, wy, wz = qw * qx, qw * qy, qw * qz
-    return ((1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy)),
-            (2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx)),
-            (2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy)))
+#: Rotation matrix of a unit quaternion as a nested tuple (row-major); the compiled substep uses the same.
+_rot_from_quat = PF.rot_from_quat
 
 
 def step_floats(k: tuple, s, c_cmd, omega_cmd, wind_W) -> tuple:
@@ -194,15 +188,15 @@ class Quadrotor:
         Physics (and rate-loop) rate, Hz (> 0, and fast enough that
         ``max(rate_kp) / physics_hz <= 0.5`` for the explicit rate loop).
     compile_step : bool or None
-        Step in compiled C (:func:`vs_lib.vehicle.plant_function.plant_function`,
-        the same floats as :func:`step_floats`): None (default) when a C
-        compiler is on the PATH, False: the Python :func:`step_floats`.
+        Step in compiled C (:func:`vs_lib.vehicle.plant_function.substep_function`,
+        the same floats as :func:`step_floats` and :func:`step_velocity`): None
+        (default) when a C compiler is on the PATH, False: the Python code.
 
     Attributes
     ----------
     backend : str
-        How :meth:`step` runs: ``"compiled"``, ``"cached"`` (the C library,
-        compiled now or before) or ``"python ..."`` (:func:`step_floats`).
+        How :meth:`step` and :meth:`step_velocity` run: ``"compiled"``,
+        ``"cached"`` (the C library, compiled now or before) or ``"python ..."``.
 
     Notes
     -----
@@ -261,7 +255,7 @@ class Quadrotor:
     """
 
     __slots__ = ("params", "physics_hz", "dt", "n_steps", "compile_step", "backend", "_constants",
-                 "_fun", "_x", "_xs", "_u", "_k", "_calls", "_parity", "_buffers")
+                 "_fun", "_x", "_xs", "_u", "_k", "_a", "_ka", "_out", "_autopilot", "_calls", "_parity", "_buffers")
 
     def __init__(self, params: QuadrotorParams, physics_hz: float = 500.0, compile_step: bool | None = None):
         if not isinstance(params, QuadrotorParams):
@@ -293,32 +287,35 @@ class Quadrotor:
                            *P.rate_kp, *P.rate_ki, *P.rate_kd, P.rate_integral_limit, *P.max_body_rate,
                            *(-k for k in P.drag_coeff), any(k > 0.0 for k in P.drag_coeff))
         self.compile_step = compile_step
-        self._fun, self.backend = PF.plant_function(compile_step)
+        self._fun, self.backend = PF.substep_function(compile_step)
         self._x = np.zeros(PF.N_X)
         self._bind()
         self.reset()
 
     def _bind(self) -> None:
-        """The state arrays and, when compiled, two buffers of the step function: ``_xs[i] -> _xs[1 - i]``.
+        """The state arrays and, when compiled, two buffers of the substep function: ``_xs[i] -> _xs[1 - i]``.
 
         ``_x`` is ``_xs[_parity]``, the current state (its values are kept);
-        the input ``_u`` and the constants ``_k`` are bound to both buffers.
+        the inputs ``_u``, ``_a`` (its due flag 0.0 but in :meth:`step_velocity`),
+        the constants ``_k``, ``_ka`` (those of the last autopilot given to
+        :meth:`step_velocity`) and the output ``_out`` are bound to both buffers.
         """
         x = self._x
         self._parity = 0
+        self._autopilot = None
         if self._fun is None:
             self._xs, self._calls, self._buffers = (x,), (None,), ()
             return
-        self._u = np.zeros(PF.N_U)
+        self._u, self._a, self._ka, self._out = np.zeros(PF.N_U), np.zeros(PF.N_AV), np.zeros(PF.N_CA), np.zeros(PF.N_AO)
         self._k = np.array(self._constants, dtype=float)
         self._xs = (x, np.zeros(PF.N_X))
         buffers, calls = [], []
         for i in (0, 1):
             buf, call = self._fun.buffer()
-            buf.set_arg(0, memoryview(self._xs[i]))
-            buf.set_arg(1, memoryview(self._u))
-            buf.set_arg(2, memoryview(self._k))
+            for j, arg in enumerate((self._xs[i], self._u, self._k, self._a, self._ka)):
+                buf.set_arg(j, memoryview(arg))
             buf.set_res(0, memoryview(self._xs[1 - i]))
+            buf.set_res(1, memoryview(self._out))
             buffers.append(buf)
             calls.append(call)
         self._buffers, self._calls = tuple(buffers), tuple(calls)
@@ -452,4 +449,65 @@ class Quadrotor:
             self._parity ^= 1
             self._x = self._xs[self._parity]
         self.n_steps += 1
+
+    def step_velocity(self, autopilot, v_cmd_W, yaw_rate_cmd, dt: float | None = None, wind_W=(0.0, 0.0, 0.0)):
+        """The autopilot's update on this plant's state, then one :meth:`step` under its command.
+
+        What :func:`step_velocity` does with any plant, in one compiled call
+        when :attr:`backend` is compiled and ``math.hypot`` is CPython
+        3.10/3.11's (:data:`vs_lib.vehicle.plant_function.HYPOT_MATCHES`); the
+        same floats, and the autopilot's integrators and yaw setpoint are
+        updated as :meth:`~vs_lib.vehicle.autopilot.VelocityAutopilot.command`
+        updates them.
+
+        Parameters
+        ----------
+        autopilot : VelocityAutopilot
+        v_cmd_W : array_like (3,)
+            Commanded velocity in W, m/s.
+        yaw_rate_cmd : float
+            Commanded yaw rate, rad/s.
+        dt : float, optional
+            Time since the autopilot's last update, s; default ``1 / rate_hz``.
+        wind_W : array_like (3,)
+            Wind velocity in W, m/s, held over the step.
+
+        Returns
+        -------
+        c_cmd : float
+            The autopilot's collective thrust command, N.
+        omega_cmd : ndarray (3,)
+            Its body-rate command, rad/s.
+        """
+        call = self._calls[self._parity]
+        if call is None or not PF.HYPOT_MATCHES:
+            return step_velocity(self, autopilot, v_cmd_W, yaw_rate_cmd, dt, wind_W)
+        if autopilot is not self._autopilot:
+            self._ka[:] = autopilot.compiled_constants
+            self._autopilot = autopilot
+        if type(v_cmd_W) is np.ndarray:
+            v_cmd_W = v_cmd_W.tolist()
+        a = self._a
+        a[:] = (1.0, *v_cmd_W, yaw_rate_cmd, autopilot.dt if dt is None else dt, *autopilot.memory())
+        self._u[4:7] = wind_W
+        call()
+        a[0] = 0.0                                  # a plain step() uses its own command
+        self._parity ^= 1
+        self._x = self._xs[self._parity]
+        self.n_steps += 1
+        c, wx, wy, wz, ix, iy, iz, yaw_sp = self._out.tolist()
+        autopilot.set_memory(ix, iy, iz, yaw_sp)
+        return c, np.array((wx, wy, wz))
+
+
+def step_velocity(plant, autopilot, v_cmd_W, yaw_rate_cmd, dt: float | None = None, wind_W=(0.0, 0.0, 0.0)):
+    """The autopilot on any plant's true state, then one step of the plant: the reference of :meth:`Quadrotor.step_velocity`.
+
+    ``autopilot.command(v_cmd_W, yaw_rate_cmd, *plant.state_floats(), dt)``,
+    then ``plant.step(c_cmd, omega_cmd, wind_W)``; returns ``(c_cmd (N), omega_cmd (3,) rad/s)``.
+    """
+    qp, qv, qR, qw = plant.state_floats()
+    c_cmd, omega_cmd = autopilot.command(v_cmd_W, yaw_rate_cmd, p=qp, v=qv, R=qR, omega=qw, dt=dt)
+    plant.step(c_cmd, omega_cmd, wind_W)
+    return c_cmd, omega_cmd
 

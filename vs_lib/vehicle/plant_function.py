@@ -1,19 +1,23 @@
-"""The plant step and the velocity autopilot's command as CasADi SX functions, compiled to C (same floats as Python).
+"""The physics step and the velocity autopilot's update as one CasADi SX function, compiled to C (same floats as Python).
 
-:class:`vs_lib.vehicle.plant.Quadrotor` and
-:class:`vs_lib.vehicle.autopilot.VelocityAutopilot` call these functions on
+:class:`vs_lib.vehicle.plant.Quadrotor` calls :func:`substep_function` on
 arrays bound once (``Function.buffer``) when the system has a C compiler
 (:func:`vs_lib.model.compile_cache.compiled`, cached on disk by source hash,
-built with ``-ffp-contract=off``): about 1 us a call instead of about 30 us
-(plant) and 20 us (autopilot) in CPython. Their readable Python code
-(:func:`vs_lib.vehicle.plant.step_floats`,
-:meth:`vs_lib.vehicle.autopilot.VelocityAutopilot.command_floats`) is the
-reference and the fallback without a compiler; CasADi's virtual machine is
-not used here, as it would be slower than the Python floats.
+built with ``-ffp-contract=off``): :meth:`~vs_lib.vehicle.plant.Quadrotor.step`
+(the autopilot not due) and :meth:`~vs_lib.vehicle.plant.Quadrotor.step_velocity`
+(the autopilot's update on the plant's state, then the step under its
+command), about 2 us a call where the Python code takes about 20 us for the
+step and 6 us for the autopilot plus the state's hand-over. The readable
+Python code (:func:`vs_lib.vehicle.plant.step_floats`,
+:meth:`vs_lib.vehicle.autopilot.VelocityAutopilot.command`,
+:func:`vs_lib.vehicle.plant.step_velocity`) is the reference and the path
+without a compiler; CasADi's virtual machine is not used here, as it would be
+slower than the Python floats.
 
 **Same floats.** Every expression below is the Python one, operation for
-operation and in Python's left-to-right order, with no fused multiply-adds,
-so the compiled step gives the bits that the Python step gives
+operation and in Python's left-to-right order (built with CasADi's on-the-fly
+simplifications off, :func:`literal_sx`), with no fused multiply-adds, so the
+compiled code gives the bits that the Python gives
 (``tests/test_plant_compiled.py`` checks it, signed zeros and NaN included):
 
 * each Python branch is a :func:`_select` on the very same comparison (so a
@@ -26,7 +30,7 @@ so the compiled step gives the bits that the Python step gives
   ``Modules/mathmodule.c`` in 3.10 and 3.11, :func:`_hypot`), not C's
   ``hypot``, which differs in the last bit for about 1 input pair in 500.
   On other Python versions :data:`HYPOT_MATCHES` is False and the autopilot
-  stays in Python;
+  stays in Python (the step is still compiled);
 * ``sqrt``, ``sin``, ``cos``, ``atan2`` are the C library's, as in CPython.
 
 Where Python raises (``math.cos`` of an infinite angle, a zero quaternion
@@ -35,13 +39,16 @@ check ends the mission on ("non-finite state") at the next tick.
 
 Layouts: the plant state ``x`` (:data:`N_X`) is
 ``[p (3); v (3); q (w, x, y, z) (4); omega (3); rotor thrusts (4); rate integrator (3); omega_prev (3)]``,
-its input ``u`` (:data:`N_U`) ``[c_cmd; omega_cmd (3); wind_W (3)]`` and its
-constants the tuple of :attr:`Quadrotor._constants` (:data:`N_CP`, the drag
-flag as 1.0 or 0.0). The autopilot's input ``a`` (:data:`N_A`) is
+the step's input ``u`` (:data:`N_U`) ``[c_cmd; omega_cmd (3); wind_W (3)]``,
+its constants the tuple of :attr:`Quadrotor._constants` (:data:`N_CP`, the
+drag flag as 1.0 or 0.0). The autopilot's own input (:data:`N_A`, of
+:func:`autopilot_expr`) is
 ``[v_cmd_W (3); yaw_rate_cmd; v (3); R (9, row-major); dt; integrator (3); yaw_sp; has_yaw_sp]``,
-its constants the tuple of :attr:`VelocityAutopilot._constants` then gravity and the
-smallest lift, m/s^2 (:data:`N_CA`),
-its output (:data:`N_AO`) ``[c_cmd; omega_cmd (3); integrator (3); yaw_sp]``.
+its constants :attr:`VelocityAutopilot.compiled_constants` (:data:`N_CA`),
+its output (:data:`N_AO`) ``[c_cmd; omega_cmd (3); integrator (3); yaw_sp]``;
+the substep's autopilot input (:data:`N_AV`) is
+``[due; v_cmd_W (3); yaw_rate_cmd; dt; integrator (3); yaw_sp; has_yaw_sp]``
+(see :func:`substep_expr`).
 """
 
 from __future__ import annotations
@@ -62,6 +69,7 @@ N_CP = 37
 N_A = 22
 N_CA = 20
 N_AO = 8
+N_AV = 11
 #: Compiler flags: no contraction into fused multiply-adds (Python rounds every product).
 FLAGS = (*DEFAULT_FLAGS, "-ffp-contract=off")
 #: Whether :func:`_hypot` is this Python's ``math.hypot`` (CPython 3.10 and 3.11's algorithm).
@@ -147,6 +155,16 @@ def _hypot(x, y):
 
 
 # --------------------------------------------------------------------------- plant
+def rot_from_quat(qw, qx, qy, qz):
+    """Rotation matrix ``R_WB`` of a unit quaternion as a nested tuple (row-major): of floats or of SX alike."""
+    xx, yy, zz = qx * qx, qy * qy, qz * qz
+    xy, xz, yz = qx * qy, qx * qz, qy * qz
+    wx, wy, wz = qw * qx, qw * qy, qw * qz
+    return ((1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy)),
+            (2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx)),
+            (2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy)))
+
+
 def _mix(f, rx, ry, yz, tmin, tmax, half_range):
     """:func:`vs_lib.vehicle.mixer._mix` on SX: four rotor thrust demands, N."""
     s12 = rx + ry
@@ -269,15 +287,14 @@ def plant_step_expr(x, u, k):
 
 # --------------------------------------------------------------------------- autopilot
 def autopilot_expr(a, k):
-    """The outputs (list of :data:`N_AO` SX) of :meth:`vs_lib.vehicle.autopilot.VelocityAutopilot.command_floats`.
+    """The outputs (list of :data:`N_AO` SX) of :meth:`vs_lib.vehicle.autopilot.VelocityAutopilot.command`.
 
     Parameters
     ----------
     a : casadi.SX (N_A,)
         Input (see the module docstring): m/s, rad/s, s, m/s^2, rad.
     k : casadi.SX (N_CA,)
-        The autopilot's constants (:attr:`vs_lib.vehicle.autopilot.VelocityAutopilot._constants`),
-        then ``GRAVITY`` and ``_MIN_LIFT`` (m/s^2).
+        :attr:`vs_lib.vehicle.autopilot.VelocityAutopilot.compiled_constants`.
     """
     (m, kp_xy, ki_xy, kp_z, ki_z, ilim_xy, ilim_z, acc_xy, acc_up, acc_down, tan_tilt, c_max,
      kp_rp, kp_yaw, integrate_yaw, max_rx, max_ry, max_rz, GRAVITY, _MIN_LIFT) = (k[i] for i in range(N_CA))
@@ -347,48 +364,64 @@ def literal_sx():
         ca.GlobalOptions.setSimplificationOnTheFly(before)
 
 
-def build_plant_function() -> ca.Function:
-    """``quad_step(x (N_X), u (N_U), k (N_CP)) -> x_next (N_X)`` on SX."""
+def substep_expr(x, u, k, a, ka):
+    """One physics step with the autopilot's update first when due: ``(x_next, out)`` (lists of SX).
+
+    Parameters
+    ----------
+    x : casadi.SX (N_X,)
+        Plant state.
+    u : casadi.SX (N_U,)
+        ``[c_cmd (N); omega_cmd (3, rad/s); wind_W (3, m/s)]``; the command is used when not due.
+    k : casadi.SX (N_CP,)
+        The plant's constants.
+    a : casadi.SX (N_AV,)
+        ``[due (1.0 or 0.0); v_cmd_W (3, m/s); yaw_rate_cmd (rad/s); dt (s); memory (5)]``, the
+        memory of :meth:`vs_lib.vehicle.autopilot.VelocityAutopilot.memory`.
+    ka : casadi.SX (N_CA,)
+        :attr:`vs_lib.vehicle.autopilot.VelocityAutopilot.compiled_constants`.
+
+    Returns
+    -------
+    x_next : list of N_X SX
+        :func:`plant_step_expr` under the command used.
+    out : list of N_AO SX
+        ``[c_cmd; omega_cmd (3); integrator (3); yaw_sp]``: the command used, the memory after.
+    """
+    R0, R1, R2 = rot_from_quat(x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_Q + 3])
+    cmd = autopilot_expr([a[1], a[2], a[3], a[4], x[X_V], x[X_V + 1], x[X_V + 2], *R0, *R1, *R2, *(a[5 + i] for i in range(6))],
+                         ka)
+    due = a[0]
+    used = [_select(due, cmd[i], u[i]) for i in range(4)]
+    memory = [_select(due, cmd[4 + i], a[6 + i]) for i in range(4)]
+    return plant_step_expr(x, [*used, u[4], u[5], u[6]], k), used + memory
+
+
+def build_substep_function() -> ca.Function:
+    """``quad_substep(x, u, k, a, ka) -> (x_next, out)`` on SX (:func:`substep_expr`)."""
     with literal_sx():
         x, u, k = ca.SX.sym("x", N_X), ca.SX.sym("u", N_U), ca.SX.sym("k", N_CP)
-        out = ca.vertcat(*plant_step_expr(x, u, k))
-        return ca.Function("quad_step", [x, u, k], [out], ["x", "u", "k"], ["x_next"])
-
-
-def build_autopilot_function() -> ca.Function:
-    """``velocity_autopilot(a (N_A), k (N_CA)) -> out (N_AO)`` on SX."""
-    with literal_sx():
-        a, k = ca.SX.sym("a", N_A), ca.SX.sym("k", N_CA)
-        out = ca.vertcat(*autopilot_expr(a, k))
-        return ca.Function("velocity_autopilot", [a, k], [out], ["a", "k"], ["out"])
+        a, ka = ca.SX.sym("a", N_AV), ca.SX.sym("ka", N_CA)
+        x_next, out = substep_expr(x, u, k, a, ka)
+        return ca.Function("quad_substep", [x, u, k, a, ka], [ca.vertcat(*x_next), ca.vertcat(*out)],
+                           ["x", "u", "k", "a", "ka"], ["x_next", "out"])
 
 
 _FUNCTIONS: dict = {}
 
 
-def _compiled_or_none(name: str, build, compile_: bool | None):
-    """``(compiled function or None, how)``: None (and why) without a compiler or when ``compile_`` is False."""
+def substep_function(compile_: bool | None = None):
+    """The compiled substep and how it runs (``"compiled"``, ``"cached"``), or ``(None, "python ...")``.
+
+    ``compile_``: None compiles when a C compiler is on the PATH; False keeps
+    the Python code. Never CasADi's virtual machine (slower than the Python
+    floats). Built once per process.
+    """
     if compile_ is False:
         return None, "python"
     if find_compiler() is None:
         return None, "python (no C compiler)"
-    if name not in _FUNCTIONS:
-        fun, how = compiled(build(), FLAGS)
-        _FUNCTIONS[name] = (fun, how) if not how.startswith("fallback") else (None, f"python ({how})")
-    return _FUNCTIONS[name]
-
-
-def plant_function(compile_: bool | None = None):
-    """The compiled plant step and how it runs (``"compiled"``, ``"cached"``), or ``(None, "python ...")``.
-
-    ``compile_``: None compiles when a C compiler is on the PATH; False keeps
-    the Python step. Never CasADi's virtual machine (slower than the Python floats).
-    """
-    return _compiled_or_none("quad_step", build_plant_function, compile_)
-
-
-def autopilot_function(compile_: bool | None = None):
-    """The compiled autopilot command and how it runs, or ``(None, "python ...")`` (see :func:`plant_function`)."""
-    if not HYPOT_MATCHES:
-        return None, "python (math.hypot of this Python is not CPython 3.10/3.11's)"
-    return _compiled_or_none("velocity_autopilot", build_autopilot_function, compile_)
+    if "quad_substep" not in _FUNCTIONS:
+        fun, how = compiled(build_substep_function(), FLAGS)
+        _FUNCTIONS["quad_substep"] = (fun, how) if not how.startswith("fallback") else (None, f"python ({how})")
+    return _FUNCTIONS["quad_substep"]
