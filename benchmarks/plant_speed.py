@@ -37,7 +37,8 @@ every round):
   with ``collision(p, s_hint=s)``, ``s`` from ``nearest``;
 * ``physics tick``: one 100 Hz tick of the runner's physics loop -- five
   500 Hz steps of ``wind.velocity(t, quad.p)`` (the paper's gust) and
-  ``step``, the autopilot on every second one.
+  ``step``, the autopilot on every second one (``Quadrotor.step_velocity``,
+  the autopilot and the step in one call, where the tree has it).
 
 ``--against DIR`` compares this checkout with another one whose ``vs_lib``
 package is in ``DIR`` (e.g. ``git archive HEAD vs_lib | tar -x -C /tmp/old``):
@@ -216,15 +217,20 @@ def bench_physics_tick(n: int) -> float:
     v_cmd, dt = np.array([0.5, 0.0, 0.0]), 1.0 / PHYSICS_HZ
     c_cmd, w_cmd = quad.params.weight, np.zeros(3)
     phys_step = 0
+    fused = hasattr(quad, "step_velocity")      # the autopilot and the step in one call (a tree without it: apart)
     t0 = time.perf_counter()
     for _ in range(n):
         for _ in range(STEPS_PER_TICK):
             tp = phys_step * dt
-            if phys_step % STEPS_PER_AUTOPILOT == 0:
+            w = wind.velocity(tp, quad.p)
+            if phys_step % STEPS_PER_AUTOPILOT != 0:
+                quad.step(c_cmd, w_cmd, w)
+            elif fused:
+                c_cmd, w_cmd = quad.step_velocity(ap, v_cmd, 0.0, STEPS_PER_AUTOPILOT * dt, w)
+            else:
                 qp, qv, qR, qw = quad.state_floats()
-                c_cmd, w_cmd = ap.command(v_cmd, 0.0, p=qp, v=qv, R=np.array(qR), omega=qw,
-                                          dt=STEPS_PER_AUTOPILOT * dt)
-            quad.step(c_cmd, w_cmd, wind.velocity(tp, quad.p))
+                c_cmd, w_cmd = ap.command(v_cmd, 0.0, p=qp, v=qv, R=qR, omega=qw, dt=STEPS_PER_AUTOPILOT * dt)
+                quad.step(c_cmd, w_cmd, w)
             phys_step += 1
     return (time.perf_counter() - t0) / n
 

@@ -20,11 +20,12 @@ import copy
 import dataclasses
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from vs_lib import sim
-from vs_lib.model.compile_cache import find_compiler
+from vs_lib.model.compile_cache import compiled, find_compiler
 from vs_lib.sim import scenarios
 from vs_lib.vehicle import plant_function as PF
 from vs_lib.vehicle.autopilot import VelocityAutopilot, VelocityAutopilotParams
@@ -57,6 +58,31 @@ def test_same_bits_can_fail():
     assert not same_bits([0.0], [-0.0])
     assert not same_bits([1.0], [1.0 + 2.0 ** -52])
     assert not same_bits([math.nan], [1.0])
+
+
+@needs_cc
+@needs_hypot
+def test_compiled_hypot_is_cpythons_math_hypot():
+    """``_hypot`` compiled gives ``math.hypot``'s floats (C's ``hypot`` differs for about 1 pair in 500)."""
+    with PF.literal_sx():
+        x, y = ca.SX.sym("x"), ca.SX.sym("y")
+        fun, how = compiled(ca.Function("py_hypot", [x, y], [PF._hypot(x, y)]), PF.FLAGS)
+    assert how in ("compiled", "cached")
+    xs, ys, out = np.zeros(1), np.zeros(1), np.zeros(1)
+    buf, call = fun.buffer()
+    buf.set_arg(0, memoryview(xs))
+    buf.set_arg(1, memoryview(ys))
+    buf.set_res(0, memoryview(out))
+    rng = np.random.default_rng(5)
+    pairs = [(a * 10.0 ** e, b * 10.0 ** e * f) for a, b, e, f in
+             zip(rng.normal(size=20000), rng.normal(size=20000), rng.integers(-310, 308, 20000),
+                 rng.choice([1.0, 1e-3, 1e-9, 0.0], 20000))]
+    pairs += [(0.0, -0.0), (math.inf, math.nan), (math.nan, 1.0), (-math.inf, 2.0), (5e-324, 1e-320),
+              (2.0 ** -1024, 2.0 ** -1025), (1.7e308, 1.7e308), (3.0, 4.0)]
+    for a, b in pairs:
+        xs[0], ys[0] = a, b
+        call()
+        assert same_bits(out, [math.hypot(a, b)]), (a, b)
 
 
 # ----------------------------------------------------------------------------- plant

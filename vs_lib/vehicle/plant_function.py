@@ -150,7 +150,7 @@ def _hypot(x, y):
     tiny = mx * ca.sqrt(csum - 1.0 + frac1)
     r = _select(mx < 2.0 ** -1024, tiny, normal)
     r = _select(mx == 0.0, mx, r)
-    r = _select(ca.logic_or(ax != ax, ay != ay), math.nan, r)
+    r = _select(ca.logic_or(ax != ax, ay != ay), math.nan, r)     # noqa: PLR0124 (x != x: x is NaN, on SX)
     return _select(mx == math.inf, mx, r)
 
 
