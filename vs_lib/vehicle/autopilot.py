@@ -181,6 +181,27 @@ class VelocityAutopilot:
         self._ix = self._iy = self._iz = 0.0
         self.yaw_sp = None
 
+    def memory(self) -> tuple:
+        """``(ix, iy, iz, yaw_sp, has_yaw_sp)`` as floats: the integrators (m/s^2), the yaw setpoint (rad, 0.0 if none), 1.0 or 0.0.
+
+        With :meth:`set_memory` and :attr:`compiled_constants`, what
+        :meth:`vs_lib.vehicle.plant.Quadrotor.step_velocity` runs this autopilot's
+        compiled copy (:func:`vs_lib.vehicle.plant_function.autopilot_expr`) on.
+        """
+        sp = self.yaw_sp
+        return self._ix, self._iy, self._iz, 0.0 if sp is None else sp, 0.0 if sp is None else 1.0
+
+    def set_memory(self, ix: float, iy: float, iz: float, yaw_sp: float) -> None:
+        """Set the integrators (m/s^2) and, in the ``"integrate"`` yaw mode, the yaw setpoint (rad) after a compiled update."""
+        self._ix, self._iy, self._iz = ix, iy, iz
+        if self._constants[14]:                    # "integrate": the setpoint is kept (None in "rate" mode)
+            self.yaw_sp = yaw_sp
+
+    @property
+    def compiled_constants(self) -> tuple:
+        """The constants of :meth:`command` then gravity and the smallest lift (m/s^2), as the compiled copy takes them."""
+        return (*self._constants, GRAVITY, _MIN_LIFT)
+
     @property
     def integrator(self) -> np.ndarray:
         """Velocity-integrator outputs (3,), m/s^2 (world frame)."""
