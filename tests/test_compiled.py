@@ -111,3 +111,29 @@ def test_compile_option_is_validated():
         OcpOptions(compile_qp="yes")
     with pytest.raises(ValueError, match="hpipm_mode must be one of"):
         OcpOptions(hpipm_mode="fast")
+
+
+_C_SOURCE = "double twice(double x) { return 2.0 * x; }\n"
+
+
+@pytest.mark.skipif(compile_cache.find_compiler() is None, reason="no C compiler on this machine")
+def test_hand_written_c_source_is_built_once_and_cached(cache):
+    import ctypes  # lazy: only this test loads a library by hand
+
+    path, how = compile_cache.compiled_source("twice_test", _C_SOURCE)
+    assert how == "compiled" and path.startswith(str(cache))
+    lib = ctypes.CDLL(path)
+    lib.twice.argtypes, lib.twice.restype = [ctypes.c_double], ctypes.c_double
+    assert lib.twice(1.25) == 2.5
+    assert compile_cache.compiled_source("twice_test", _C_SOURCE) == (path, "cached")
+    other, _ = compile_cache.compiled_source("twice_test", _C_SOURCE, flags=("-O1",))
+    assert other != path                      # the flags are part of the key
+
+
+def test_hand_written_c_source_without_a_compiler_says_why(cache, monkeypatch):
+    monkeypatch.setattr(compile_cache, "find_compiler", lambda: None)
+    path, how = compile_cache.compiled_source("twice_test", _C_SOURCE)
+    assert path is None and how.startswith("fallback: ") and "no C compiler" in how
+    monkeypatch.setattr(compile_cache, "find_compiler", lambda: "/bin/false")
+    path, how = compile_cache.compiled_source("twice_test", _C_SOURCE)
+    assert path is None and "CalledProcessError" in how

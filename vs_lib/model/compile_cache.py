@@ -88,16 +88,62 @@ def _build_lock(path: str):
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
-def _build(fun: ca.Function, cc: str, flags, path: str, timeout_s: float) -> None:
-    """Compile ``fun``'s C source into the shared library ``path``, written atomically."""
+def _build(name: str, source: str, cc: str, flags, path: str, timeout_s: float) -> None:
+    """Compile the C ``source`` (file ``name.c``) into the shared library ``path``, written atomically."""
     with tempfile.TemporaryDirectory(dir=cache_dir()) as tmp:
-        c_file = os.path.join(tmp, f"{fun.name()}.c")
+        c_file = os.path.join(tmp, f"{name}.c")
         with open(c_file, "w") as fh:
-            fh.write(_source(fun))
+            fh.write(source)
         so_tmp = os.path.join(tmp, "lib.so")
         subprocess.run([cc, *flags, "-shared", "-fPIC", c_file, "-o", so_tmp, "-lm"], check=True,
                        capture_output=True, timeout=timeout_s)
         os.replace(so_tmp, path)              # atomic: a reader never sees half a file
+
+
+def _cached_library(name: str, make_source, flags, path: str, timeout_s: float) -> str:
+    """``"cached"`` if the library ``path`` exists, else build it from ``make_source()`` (under the lock): ``"compiled"``."""
+    if os.path.exists(path):
+        return "cached"
+    cc = find_compiler()
+    if cc is None:
+        raise RuntimeError("no C compiler on the PATH (set CC)")
+    os.makedirs(cache_dir(), exist_ok=True)
+    with _build_lock(path):               # a second process waits for the first's library
+        if os.path.exists(path):
+            return "cached"
+        _build(name, make_source(), cc, flags, path, timeout_s)
+    return "compiled"
+
+
+def compiled_source(name: str, source: str, flags=DEFAULT_FLAGS, timeout_s: float = 600.0) -> tuple[str | None, str]:
+    """The path of a shared library built from hand-written C ``source``, and how, or None and why not.
+
+    The same cache, lock and compiler as :func:`compiled`, for C code that is not a CasADi
+    function (loaded by the caller, e.g. with ``ctypes``); keyed by a hash of the source and
+    the flags. No warning here: the caller has its fallback and says so if it wants.
+
+    Parameters
+    ----------
+    name : str
+        File name stem of the source and the library.
+    source : str
+        The C translation unit.
+    flags : sequence of str
+        Compiler flags besides ``-shared -fPIC``.
+    timeout_s : float
+        Give up on a compile that takes longer, s (> 0).
+
+    Returns
+    -------
+    (str or None, str)
+        The library's path and ``"compiled"`` / ``"cached"``, or None and ``"fallback: <reason>"``.
+    """
+    try:
+        key = hashlib.sha256("\n".join([source, " ".join(flags)]).encode()).hexdigest()[:20]
+        path = os.path.join(cache_dir(), f"{name}_{key}.so")
+        return path, _cached_library(name, lambda: source, tuple(flags), path, timeout_s)
+    except (OSError, RuntimeError, subprocess.SubprocessError) as exc:
+        return None, f"fallback: {type(exc).__name__}: {exc}"
 
 
 def compiled(fun: ca.Function, flags=DEFAULT_FLAGS, timeout_s: float = 600.0) -> tuple[ca.Function, str]:
@@ -120,16 +166,7 @@ def compiled(fun: ca.Function, flags=DEFAULT_FLAGS, timeout_s: float = 600.0) ->
     """
     try:
         path = library_path(fun, tuple(flags))
-        how = "cached"
-        if not os.path.exists(path):
-            cc = find_compiler()
-            if cc is None:
-                raise RuntimeError("no C compiler on the PATH (set CC)")
-            os.makedirs(cache_dir(), exist_ok=True)
-            with _build_lock(path):               # a second process waits for the first's library
-                if not os.path.exists(path):
-                    _build(fun, cc, flags, path, timeout_s)
-                    how = "compiled"
+        how = _cached_library(fun.name(), lambda: _source(fun), tuple(flags), path, timeout_s)
         ext = ca.external(fun.name(), path)
         if ext.n_in() != fun.n_in() or ext.n_out() != fun.n_out():
             raise RuntimeError("the loaded library does not match the function")

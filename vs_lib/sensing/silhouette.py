@@ -16,6 +16,10 @@ as the apparent width, the depth from the width (Eq. 6) and the line feature
 Pipes made of straight pieces (curves, slopes) are read the same way by
 :func:`observe_pipeline`; :mod:`vs_lib.sensing.silhouette_batch` does it for
 many poses at once (vectorised with NumPy; the simulator's per-tick ground truth).
+:func:`silhouette_on_rows` is the readable reference of the silhouette;
+:func:`observe_pipeline` reads it from its compiled twin
+(:mod:`vs_lib.sensing.silhouette_compiled`, the same floats to the bit) where
+a C compiler is available.
 
 Conventions: world frame W with z up; ``R_WB = Rz(alpha) Ry(beta) Rx(phi)``;
 camera frame C with OpenCV axes (x right, y down, z along the optical axis);
@@ -35,6 +39,7 @@ from vs_lib import validation as check
 from vs_lib.model.camera import Camera
 from vs_lib.model.features import FeatureRows, depth_from_width, line_feature
 from vs_lib.model.geometry import cylinder_contour_generators, is_rotation
+from vs_lib.sensing.silhouette_compiled import silhouette_on_rows_compiled
 
 #: Smallest |l_x| / ||(l_x, l_y)|| of an edge line for which its crossing with an
 #: image row is defined (an edge closer to horizontal than ~1e-9 rad has none).
@@ -424,8 +429,9 @@ def silhouette_on_rows(camera: Camera, p_WB, R_WB, a, b, radius: float, ys):
 def observe_pipeline(camera: Camera, p_WB, R_WB, a, b, D: float, rows: FeatureRows) -> PipelineView:
     """Exact detection of a piecewise-straight pipe on the two feature rows.
 
-    Reads the edges on the centre and front rows (:func:`silhouette_on_rows`),
-    clips them to the image, and forms ``eta1``, ``eta2``, ``rho``, ``rho_f``,
+    Reads the edges on the centre and front rows (:func:`silhouette_on_rows`, computed by its
+    compiled twin :func:`vs_lib.sensing.silhouette_compiled.silhouette_on_rows_compiled` where
+    that is available: the same floats), clips them to the image, and forms ``eta1``, ``eta2``, ``rho``, ``rho_f``,
     the depths (Eq. 6) and ``chi`` (Eq. 5) when both edges of both rows are
     inside the image.
 
@@ -455,7 +461,9 @@ def observe_pipeline(camera: Camera, p_WB, R_WB, a, b, D: float, rows: FeatureRo
     if not (math.isfinite(D) and D > 0):
         raise ValueError(f"D (pipe diameter) must be a finite number > 0 m, got {D!r}")
     ys = rows.normalized(camera)
-    x, _ = silhouette_on_rows(camera, p_WB, R_WB, a, b, 0.5 * D, ys)
+    p_WC, R_WC = camera.pose_in_world(p_WB, R_WB)
+    fast = silhouette_on_rows_compiled(p_WC, R_WC, a, b, 0.5 * D, ys)   # None: off, or inputs it does not take
+    x = fast[0] if fast is not None else silhouette_on_rows(camera, p_WB, R_WB, a, b, 0.5 * D, ys)[0]
     fu, cu, width = camera.fu, camera.cu, camera.width
     (x_l0, x_l1), (x_r0, x_r1) = xf = x.tolist()                   # [side][row], as floats
     nan2 = np.full(2, np.nan)

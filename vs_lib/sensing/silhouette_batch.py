@@ -13,7 +13,9 @@ order of the ties), so the edges, widths and depths come out equal to the
 last bit in practice; ``chi`` goes through ``np.arctan`` where the scalar path
 uses ``math.atan`` and may differ by an ulp. ``tests/test_sim_ground_truth.py``
 holds the two paths equal (statuses exactly, floats to 1e-12). A change to
-the scalar functions must be made here too.
+the scalar functions must be made here too (and in the compiled twin of
+:func:`~vs_lib.sensing.silhouette.silhouette_on_rows`, :mod:`vs_lib.sensing.silhouette_compiled`,
+which ``tests/test_silhouette_compiled.py`` holds to it bit for bit).
 """
 
 from __future__ import annotations
