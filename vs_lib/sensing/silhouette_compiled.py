@@ -164,11 +164,20 @@ CLONES int silhouette_rows(int P, const double *a, const double *b, const double
     double window = ceil(2.5 * radius / (seg_len >= 1e-9 ? seg_len : 1e-9)) + 1.0;
     for (int s = 0; s < 2; s++) {
         for (int i = 0; i < P; i++) {
+            int outside = pc[n_piece * i + 7] != 0.0, near = 0;
+            for (int r = 0; r < Y; r++) near |= fabs((double)(i - best[r])) <= window;
+            if (!near || !outside) {           /* not valid on any row: no crossing, never a gap's filler */
+                for (int r = 0; r < Y; r++) {
+                    size_t m = ((size_t)s * P + i) * Y + r;
+                    valid[m] = ok[m] = 0;
+                    xc[m] = zc[m] = NAN;
+                }
+                continue;
+            }
             const double *ai = a + 3 * i, *bi = b + 3 * i, *off = pc + n_piece * i + 1 + 3 * s;
             double u[3], v[3], A[3], B[3];
             for (int k = 0; k < 3; k++) { u[k] = (ai[k] + off[k]) - p[k]; v[k] = (bi[k] + off[k]) - p[k]; }
             for (int j = 0; j < 3; j++) { A[j] = prod(u, R, j, mode); B[j] = prod(v, R, j, mode); }
-            int outside = pc[n_piece * i + 7] != 0.0;
             for (int r = 0; r < Y; r++) {
                 size_t m = ((size_t)s * P + i) * Y + r;
                 double *c3 = cr + 3 * m;
@@ -191,8 +200,9 @@ CLONES int silhouette_rows(int P, const double *a, const double *b, const double
             double ext_min = INFINITY;
             for (int i = 0; i < P; i++) {
                 size_t m = ((size_t)s * P + i) * Y + r;
+                if (!valid[m]) continue;
                 double t = cr[3 * m], e1 = -t, e2 = t - 1.0;
-                double ext = valid[m] ? (e1 >= e2 ? e1 : e2) * pc[n_piece * i] : INFINITY;
+                double ext = (e1 >= e2 ? e1 : e2) * pc[n_piece * i];
                 if (ext < ext_min) { ext_min = ext; arg = i; }
             }
             if (isfinite(ext_min)) {
@@ -324,7 +334,8 @@ def silhouette_on_rows_compiled(p_WC: np.ndarray, R_WC: np.ndarray, a, b, radius
         return None
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
-    ys = np.atleast_1d(np.asarray(ys, dtype=float))
+    ys = np.asarray(ys, dtype=float)
+    ys = ys if ys.ndim else ys.reshape(1)
     p_WC = np.asarray(p_WC, dtype=float)
     R_WC = np.asarray(R_WC, dtype=float)
     if (a.ndim != 2 or a.shape[1] != 3 or b.shape != a.shape or p_WC.shape != (3,) or R_WC.shape != (3, 3)
