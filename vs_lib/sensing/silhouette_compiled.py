@@ -5,9 +5,13 @@
 piecewise-straight pipe where they cross the image rows, and their depths)
 in one C function, built on first use by the system's C compiler
 (:func:`vs_lib.model.compile_cache.compiled_source`, cached on disk, with
-``-ffp-contract=off``) and called through ``ctypes``: about 10 us a call,
-where the NumPy reference (about 60 array operations on arrays of a few
-dozen floats) takes about 0.8 ms. :func:`vs_lib.sensing.silhouette.observe_pipeline`,
+``-ffp-contract=off``; about 1.5 s once per machine) and called through
+``ctypes`` on buffers bound once: about 20 us a call with its Python
+wrapper (38 pieces in view; about 8 us of it in C), where the NumPy
+reference (about 60 array operations on arrays of a few dozen floats)
+takes 0.5 to 1 ms. The pieces outside every row's window (never valid in
+the reference's step 2) are skipped before their contour generators are
+built. :func:`vs_lib.sensing.silhouette.observe_pipeline`,
 and so the simulator at each camera capture, uses it; the NumPy function
 stays the readable reference and the path without a compiler, and
 ``tests/test_silhouette_compiled.py`` holds the two equal to the bit.
