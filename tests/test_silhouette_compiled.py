@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import pytest
+from view_tracks import TRACKS
 
 from vs_lib import sim
 from vs_lib.model.camera import Camera
@@ -22,7 +23,13 @@ from vs_lib.model.compile_cache import find_compiler
 from vs_lib.model.features import FeatureRows
 from vs_lib.model.geometry import rotation_wb
 from vs_lib.sensing import silhouette_compiled
-from vs_lib.sensing.silhouette import FULL, NONE, PARTIAL, observe_pipeline, silhouette_on_rows
+from vs_lib.sensing.silhouette import (
+    FULL,
+    NONE,
+    PARTIAL,
+    observe_pipeline,
+    silhouette_on_rows,
+)
 from vs_lib.sim import scenarios
 from vs_lib.sim.runner import piece_starts, pieces_in_view, view_half_width
 from vs_lib.world.pipeline import Pipeline, Segment
@@ -31,19 +38,6 @@ pytestmark = pytest.mark.skipif(find_compiler() is None, reason="no C compiler o
 
 #: Random poses per track.
 N_POSES = 1500
-
-
-def _slope_track() -> Pipeline:
-    segs = [Segment(length=6.0), Segment(length=6.0, slope_deg=20.0),
-            Segment(length=6.0, turn_deg=-60.0, slope_deg=-10.0), Segment(length=4.0)]
-    return Pipeline.from_segments(segs, D=1.5, name="slopes")
-
-
-TRACKS = {
-    "paper_sim": (Pipeline.paper_sim_track, Camera.paper_sim),
-    "slopes": (_slope_track, Camera.paper_sim),
-    "cf_bend": (Pipeline.cf_bend, Camera.crazyflie),
-}
 
 
 def _random_poses(pipe: Pipeline, rng: np.random.Generator, n: int):

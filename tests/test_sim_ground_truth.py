@@ -14,8 +14,9 @@ import math
 
 import numpy as np
 import pytest
-
 from flight_helpers import Sideways
+from view_tracks import TRACKS
+
 from vs_lib import sim
 from vs_lib.model.camera import Camera
 from vs_lib.model.features import FeatureRows
@@ -48,21 +49,6 @@ ARRAY_FIELDS = ("edge_x", "eta1", "eta2", "z", "chi")
 FLOAT_FIELDS = ("rho", "rho_f")
 #: The metrics computed from the ground truth (vs_lib.sim.metrics), compared to FLOAT_TOL.
 TRUTH_METRICS = ("rmse_theta", "rmse_r", "max_abs_r", "max_abs_theta_err")
-
-
-def _slope_track() -> Pipeline:
-    """A short track with steep slopes and a descending bend."""
-    segs = [Segment(length=6.0), Segment(length=6.0, slope_deg=20.0),
-            Segment(length=6.0, turn_deg=-60.0, slope_deg=-10.0), Segment(length=4.0)]
-    return Pipeline.from_segments(segs, D=1.5, name="slopes")
-
-
-#: (track builder, camera builder): bends and slopes (the paper track, the steep one) and a tight bend.
-TRACKS = {
-    "paper_sim": (Pipeline.paper_sim_track, Camera.paper_sim),
-    "slopes": (_slope_track, Camera.paper_sim),
-    "cf_bend": (Pipeline.cf_bend, Camera.crazyflie),
-}
 
 
 def _random_poses(pipe: Pipeline, rng: np.random.Generator, n: int):
