@@ -40,6 +40,7 @@ e.g. ``solve_ms``, estimates) and ``events() -> dict[str, int]`` (counters).
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 
@@ -317,11 +318,7 @@ def run(scenario, controller, seed: int = 0, progress=None, plant: PlantFactory 
     dt_ap = n_ap * dt_phys
     # the autopilot's update and the physics step that follows it: one compiled call for the
     # quadrotor (Quadrotor.step_velocity), state_floats -> command -> step for any other plant
-    if isinstance(quad, Quadrotor):
-        autopilot_step = quad.step_velocity
-    else:
-        def autopilot_step(autopilot, v_cmd_W, yaw_rate_cmd, dt, wind_W):
-            return step_velocity(quad, autopilot, v_cmd_W, yaw_rate_cmd, dt, wind_W)
+    autopilot_step = quad.step_velocity if isinstance(quad, Quadrotor) else functools.partial(step_velocity, quad)
     n_ticks = int(math.ceil(sc.t_max / dt_tick)) + 1
     log = Log.allocate(n_ticks)
     R_ticks = np.full((n_ticks, 3, 3), np.nan)    # R_WB at each tick, for the ground truth after the flight
