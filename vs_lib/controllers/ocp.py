@@ -51,14 +51,9 @@ import numpy as np
 
 from vs_lib import validation as check
 from vs_lib.model.compile_cache import compiled, find_compiler, warn_no_compiler_once
+from vs_lib.controllers.condense_compiled import Condenser
 from vs_lib.controllers.integrators import rk4
-from vs_lib.controllers.qp_riccati import (
-    BLOCKS,
-    RTI_OUTPUTS,
-    BoxQpSolver,
-    build_rti_functions,
-    condense,
-)
+from vs_lib.controllers.qp_riccati import RTI_OUTPUTS, BoxQpSolver, build_rti_functions
 
 #: Solver modes of HPIPM's interior-point method (fastest to most robust).
 HPIPM_MODES = ("speed_abs", "speed", "balance", "robust")
@@ -492,6 +487,8 @@ class LeastSquaresOcp:
         # the bounded QP: condensed into the QP solver's own arrays
         N = self.options.N
         self._box_qp = BoxQpSolver(N * self.nu)
+        self._condenser = Condenser(self._rti_out, nx, self.nu, N, self._box_qp.H, self._box_qp.g,
+                                    compile_=self.options.compiles)
         self._lb_stacked, self._ub_stacked = np.tile(self.u_lb, N), np.tile(self.u_ub, N)
         self._w_next = self._rti_out["w_next"].reshape(-1)
         self._violation = self._rti_out["violation"].reshape(-1)
@@ -525,10 +522,11 @@ class LeastSquaresOcp:
     def _bounded_step(self, w, x0):
         """The exact step of the QP with its input bounds: condensed, then DAQP (qrqp if DAQP fails)."""
         N, nx, nu = self.options.N, self.nx, self.nu
-        if not all(np.isfinite(self._rti_out[k]).all() for k in BLOCKS):
+        condensed = self._condenser.condense(x0 - w[:nx])
+        if condensed is None:
             return None, "non-finite QP data"
+        Gamma, xi = condensed
         qp = self._box_qp
-        Gamma, xi = condense(self._rti_out, x0 - w[:nx], nx, nu, N, qp.H, qp.g)
         U = self._stages(w)[1].ravel()
         np.subtract(self._lb_stacked, U, out=qp.lb)
         np.subtract(self._ub_stacked, U, out=qp.ub)
