@@ -75,9 +75,9 @@ def _compare_pose(camera, p_WB, R_WB, a, b, radius, ys):
 
 
 def test_the_compiled_path_is_on_and_reproduces_numpys_products():
-    lib, mode = silhouette_compiled.load()
-    assert lib is not None, mode
-    assert mode in silhouette_compiled.PRODUCT_MODES.values()
+    lib, modes = silhouette_compiled.load()
+    assert lib is not None, modes
+    assert len(modes) == 2 and all(m in silhouette_compiled.PRODUCT_MODES.values() for m in modes)
 
 
 @pytest.mark.parametrize("track", sorted(TRACKS))
@@ -113,6 +113,26 @@ def test_compiled_silhouette_in_the_gaps_at_bends():
         p_WB, R_WB = pipe.pose_above(s, rng.uniform(0.8, 3.0), rng.normal(0.0, 0.3), rng.normal(0.0, 0.5),
                                      rng.normal(0.0, 0.2), rng.normal(0.0, 0.2))
         _compare_pose(camera, p_WB, R_WB, a, b, 0.5 * pipe.D, np.linspace(-0.6, 0.6, 13))
+
+
+@pytest.mark.parametrize("n_pieces", [1, 2])
+def test_compiled_silhouette_with_one_or_two_pieces_in_view(n_pieces):
+    """One piece: NumPy's products are gemv's (one row), which may sum unlike gemm's; two: gemm's."""
+    pipe, camera = Pipeline.paper_sim_track(), Camera.paper_sim()
+    ys = FeatureRows.for_camera(camera).normalized(camera)
+    a, b = pipe.pieces()
+    starts = piece_starts(a, b)
+    rng = np.random.default_rng(17 + n_pieces)
+    n_hit = 0
+    for _ in range(300):
+        s = rng.uniform(2.0, 60.0)
+        i = int(np.searchsorted(starts, s)) - 1
+        p_WB, R_WB = pipe.pose_above(s, rng.uniform(0.5, 3.0), rng.normal(0.0, 0.3), rng.normal(0.0, 0.4),
+                                     rng.normal(0.0, 0.1), rng.normal(0.0, 0.1))
+        x = _compare_pose(camera, p_WB, R_WB, a[i:i + n_pieces], b[i:i + n_pieces], 0.5 * pipe.D,
+                          (*ys, *rng.uniform(-0.3, 0.3, 3)))
+        n_hit += int(np.isfinite(x).any())
+    assert n_hit > 30          # the piece crosses some of the rows: the products mattered
 
 
 def test_compiled_silhouette_on_a_missions_poses():

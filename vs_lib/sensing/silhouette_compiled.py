@@ -20,11 +20,15 @@ stays the readable reference and the path without a compiler, and
 the sums of three terms as ``np.sum`` forms them, ``(s0 + s1) + s2``; the
 cross product as written there; ``np.argmin``/``np.argmax``'s first index of
 equal values; the median as :func:`~vs_lib.sensing.silhouette._median`. The
-products with ``R_WC`` go through BLAS in NumPy (``(n, 3) @ (3, 3)``), which
-on this build is a chain of fused multiply-adds; the C code forms each
-product either as that chain (``fma``) or as plain products and sums, and
-:func:`load` picks at the first call the one that reproduces NumPy's
-``@`` on probe data (signed zeros included). If neither does, or there is
+products with ``R_WC`` go through BLAS in NumPy (``(n, 3) @ (3, 3)``), whose
+kernels here form each product as a chain of fused multiply-adds or as plain
+products and sums, depending on the CPU and on the product: NumPy hands a
+one-row product (one piece in view) to ``gemv`` and a taller one to
+``gemm`` (on an AMD EPYC in December 2026 the first summed plainly and the
+second chained fmas; on the Intel machine before, both chained). The C code
+forms each product either way, and :func:`load` picks at the first call,
+for one-row and for taller products separately, the form that reproduces
+NumPy's ``@`` on probe data (signed zeros included). If neither does, or there is
 no compiler, the compiled path is off (:func:`silhouette_on_rows_compiled`
 returns None) and the caller uses the reference. On inputs the C code
 does not take (non-finite values, a piece of zero length, no pieces) it
@@ -258,13 +262,14 @@ _STATE: dict = {}
 
 
 def load():
-    """The loaded library and the product mode, or None and why not (built and probed once per process).
+    """The loaded library and the product modes, or None and why not (built and probed once per process).
 
     Returns
     -------
-    (ctypes.CDLL or None, int or str)
-        The library and the :data:`PRODUCT_MODES` value that reproduces NumPy's
-        ``@`` here, or None and the reason the compiled path is off.
+    (ctypes.CDLL or None, (int, int) or str)
+        The library and the :data:`PRODUCT_MODES` values that reproduce NumPy's
+        ``@`` here for a one-row and for a taller ``(n, 3) @ (3, 3)``, or None and
+        the reason the compiled path is off.
     """
     if "lib" not in _STATE:
         _STATE["lib"], _STATE["how"] = _build_and_probe()
@@ -289,24 +294,40 @@ def _build_and_probe():
     lib.silhouette_bound.argtypes = [i32, i32]
     lib.silhouette_bound.restype = i32
     rng = np.random.default_rng(20261217)
-    probes = [(rng.normal(size=(n, 3)) * 10.0 ** rng.uniform(-3, 3, size=(n, 1)), rng.normal(size=(3, 3)))
-              for n in (1, 2, 3, 7, 23, 64) for _ in range(8)]
+    R_zero, R_flip = np.zeros((3, 3)), -np.eye(3)
     zero = np.array([[-1.0, -1.0, -1.0], [0.0, -0.0, 0.0], [-0.0, -0.0, -0.0]])
-    probes.append((zero, np.zeros((3, 3))))
-    probes.append((zero, -np.eye(3)))
-    for name, mode in PRODUCT_MODES.items():
-        if all(_probe_matches(lib, mode, X, R) for X, R in probes):
-            return lib, mode
-    return None, "fallback: NumPy's (n, 3) @ (3, 3) is neither an fma chain nor plain sums on this machine"
+
+    def probes(counts):
+        """Random products of each row count, alone and stacked as the reference stacks them."""
+        out = []
+        for n in counts:
+            for lead in ((), (2,), (2, 2)):      # (P, 3), (2, P, 3) and (side, 2, P, 3) @ (3, 3)
+                for _ in range(4):
+                    out.append((rng.normal(size=(*lead, n, 3)) * 10.0 ** rng.uniform(-3, 3, size=(*lead, n, 1)),
+                                rng.normal(size=(3, 3))))
+        return out
+
+    # NumPy hands a one-row product to BLAS's gemv and a taller one to gemm, whose kernels may
+    # form the sums differently (on an AMD EPYC in December 2026: plain sums and an fma chain)
+    cases = {"(1, 3)": probes((1,)) + [(zero[i:i + 1], R) for i in range(3) for R in (R_zero, R_flip)],
+             "(n, 3)": probes((2, 3, 7, 23, 64, 130)) + [(zero, R_zero), (zero, R_flip)]}
+    modes = []
+    for shape, cases_ in cases.items():
+        mode = next((m for m in PRODUCT_MODES.values() if all(_probe_matches(lib, m, X, R) for X, R in cases_)), None)
+        if mode is None:
+            return None, f"fallback: NumPy's {shape} @ (3, 3) is neither an fma chain nor plain sums on this machine"
+        modes.append(mode)
+    return lib, tuple(modes)
 
 
 def _probe_matches(lib, mode: int, X: np.ndarray, R: np.ndarray) -> bool:
-    """Whether the C product of ``mode`` gives NumPy's ``X @ R`` to the bit (signed zeros included)."""
-    X = np.ascontiguousarray(X)
+    """Whether the C product of ``mode`` gives NumPy's ``X @ R`` (X (..., n, 3)) to the bit, signed zeros included."""
     R = np.ascontiguousarray(R)
-    out = np.empty_like(X)
-    lib.probe_product(X.shape[0], X.ctypes.data, R.ctypes.data, mode, out.ctypes.data)
-    return np.array_equal((X @ R).view(np.int64), out.view(np.int64))
+    expected = np.ascontiguousarray((X @ R).reshape(-1, 3))
+    rows = np.ascontiguousarray(X.reshape(-1, 3))
+    out = np.empty_like(rows)
+    lib.probe_product(rows.shape[0], rows.ctypes.data, R.ctypes.data, mode, out.ctypes.data)
+    return np.array_equal(expected.view(np.int64), out.view(np.int64))
 
 
 def silhouette_on_rows_compiled(p_WC: np.ndarray, R_WC: np.ndarray, a, b, radius: float, ys):
@@ -333,7 +354,7 @@ def silhouette_on_rows_compiled(p_WC: np.ndarray, R_WC: np.ndarray, a, b, radius
         where none). None when the compiled path is off (:func:`load`) or does
         not take these inputs (then the reference gives the answer).
     """
-    lib, mode = load()
+    lib, modes = load()
     if lib is None:
         return None
     a = np.asarray(a, dtype=float)
@@ -357,7 +378,7 @@ def silhouette_on_rows_compiled(p_WC: np.ndarray, R_WC: np.ndarray, a, b, radius
         small[12] = radius
         small[13] = radius**2
         small[14] = radius * (1 + 1e-9)
-        small[15] = mode
+        small[15] = modes[0] if n_pieces == 1 else modes[1]      # the reference's gemv or gemm
         small[16:16 + n_rows] = ys
         buf.a[:n_pieces] = a
         buf.b[:n_pieces] = b
