@@ -44,11 +44,14 @@ from __future__ import annotations
 import argparse
 import math
 import statistics
+import time
 
 import numpy as np
 
 from vs_lib import sim
+from vs_lib.controllers.condense_compiled import Condenser
 from vs_lib.controllers.ocp import OcpOptions
+from vs_lib.controllers.qp_riccati import condense
 from vs_lib.controllers.vmpc import VMPCController, build_vmpc_ocp
 from vs_lib.controllers.vmpc_problem import VMPCParams
 from vs_lib.sim import scenarios
@@ -78,7 +81,7 @@ def closed_loop(opts: OcpOptions, t_max: float, seed: int):
 
 
 def hard_start(opts: OcpOptions, steps: int = 12, repeats: int = 5):
-    """Median update time (ms) over a hard start's first ``steps`` updates, and how many used the bounded QP."""
+    """Median update time (ms) over a hard start's first ``steps`` updates, how many used the bounded QP, and the OCP."""
     sc = scenarios.paper_sim(t_max=5.0)
     times, bounded = [], 0
     for _ in range(repeats):
@@ -90,7 +93,27 @@ def hard_start(opts: OcpOptions, steps: int = 12, repeats: int = 5):
             bounded += "bounded" in st.status or "fallback" in st.status
             X, _ = ocp.trajectory()
             x0 = X[1]
-    return float(np.median(times)), bounded / repeats, steps
+    return float(np.median(times)), bounded / repeats, steps, ocp
+
+
+def condensing_times(ocp, repeats: int = 400):
+    """Median time (ms) of condensing the OCP's last bounded QP: ``(compiled, NumPy reference)``, taking turns."""
+    N, nx, nu = ocp.options.N, ocp.nx, ocp.nu
+    fast = Condenser(ocp._rti_out, nx, nu, N, np.zeros((N * nu, N * nu), order="F"), np.zeros(N * nu))
+    if fast.backend not in ("compiled", "cached"):
+        return None
+    H, g = np.zeros((N * nu, N * nu), order="F"), np.zeros(N * nu)
+    dx0 = np.zeros(nx)
+    t_fast, t_ref = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fast.condense(dx0)
+        t1 = time.perf_counter()
+        condense(ocp._rti_out, dx0, nx, nu, N, H, g)
+        t2 = time.perf_counter()
+        t_fast.append(t1 - t0)
+        t_ref.append(t2 - t1)
+    return 1e3 * statistics.median(t_fast), 1e3 * statistics.median(t_ref)
 
 
 def main() -> None:
@@ -125,9 +148,12 @@ def main() -> None:
     for label in chosen:
         if label == "ipopt":
             continue
-        med, bounded, steps = hard_start(SOLVERS[label])
+        med, bounded, steps, ocp = hard_start(SOLVERS[label])
         print(f"hard start, {label}: median update {med:.3f} ms over {steps} updates, {bounded:.0f} of them "
               f"with a bound active (bounded QP or fallback)", flush=True)
+        if label == "riccati" and (times := condensing_times(ocp)) is not None:
+            print(f"  its condensing: compiled {times[0]:.3f} ms, NumPy reference {times[1]:.3f} ms "
+                  f"(ratio {times[0] / times[1]:.2f}, medians taking turns)", flush=True)
 
 
 if __name__ == "__main__":

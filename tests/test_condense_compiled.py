@@ -149,3 +149,22 @@ def test_default_ocp_uses_the_compiled_condensing_where_it_builds():
     ocp = build_vmpc_ocp(VMPCParams(), scenarios.paper_sim(t_max=1.0))
     expected = ("compiled", "cached") if OcpOptions().compiles else ("numpy",)
     assert ocp._condenser.backend in expected
+
+
+@needs_compiler
+def test_a_process_that_first_had_no_compiler_builds_the_library_once_it_has_one(monkeypatch, tmp_path):
+    """An empty cache and no compiler (e.g. another test hid it): the reference; later, with one, the library."""
+    from vs_lib.controllers import condense_compiled
+    from vs_lib.model import compile_cache
+    monkeypatch.setenv("VS_WORKBOOK_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(condense_compiled, "_LIBRARY", {})
+    real = compile_cache.find_compiler
+    monkeypatch.setattr(compile_cache, "find_compiler", lambda: None)
+    lib, how = load()
+    assert lib is None and "no C compiler" in how
+    n = 4
+    assert Condenser(random_blocks(np.random.default_rng(6), 2, 2, 2), 2, 2, 2, np.zeros((n, n), order="F"),
+                     np.zeros(n)).backend == how
+    monkeypatch.setattr(compile_cache, "find_compiler", real)
+    lib, how = load()
+    assert lib is not None and how == "compiled"

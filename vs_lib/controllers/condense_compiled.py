@@ -32,10 +32,10 @@ import ctypes
 import numpy as np
 
 from vs_lib.controllers.qp_riccati import BLOCKS, condense
-from vs_lib.model.compile_cache import DEFAULT_FLAGS, compiled_source
+from vs_lib.model import compile_cache
 
 #: Compiler flags: no contraction into fused multiply-adds, so every CPU gives the same floats.
-FLAGS = (*DEFAULT_FLAGS, "-ffp-contract=off")
+FLAGS = (*compile_cache.DEFAULT_FLAGS, "-ffp-contract=off")
 
 SOURCE = r"""
 #include <string.h>
@@ -154,13 +154,20 @@ int condense(int nx, int nu, int N, const problem_t *p) {
 #: The problem struct's pointer fields, in the C struct's order.
 _FIELDS = ("A", "B", "c", "Q", "S", "R", "q", "s", "Q_N", "q_N", "dx0", "H", "g", "Gamma", "xi", "M", "Mn", "m", "mn")
 
+#: The loaded library (or None) and how, per C compiler (``find_compiler()``'s answer when it was asked).
 _LIBRARY: dict = {}
 
 
 def load():
-    """The loaded condensing library, or None and why not (built once per process, cached on disk)."""
-    if "lib" not in _LIBRARY:
-        path, how = compiled_source("vs_condense", SOURCE, FLAGS)
+    """The loaded condensing library, or None and why not (built once per process and compiler, cached on disk).
+
+    Keyed by the compiler :func:`vs_lib.model.compile_cache.find_compiler` names now, so
+    a process that had no compiler when it first asked (``CC`` unset, or a test that
+    hides it) builds the library once one is there.
+    """
+    cc = compile_cache.find_compiler()
+    if cc not in _LIBRARY:
+        path, how = compile_cache.compiled_source("vs_condense", SOURCE, FLAGS)
         lib = None
         if path is not None:
             try:
@@ -169,8 +176,8 @@ def load():
                 lib.condense.restype = ctypes.c_int
             except OSError as exc:
                 lib, how = None, f"fallback: the library does not load: {exc}"
-        _LIBRARY["lib"], _LIBRARY["how"] = lib, how
-    return _LIBRARY["lib"], _LIBRARY["how"]
+        _LIBRARY[cc] = (lib, how)
+    return _LIBRARY[cc]
 
 
 class _Problem(ctypes.Structure):
