@@ -19,18 +19,23 @@ Rows (``--solvers``, default all):
 
     python benchmarks/mpc_speed.py [--t-max 20] [--repeats 1] [--solvers riccati,ipopt]
 
-Measured on the 2-core machine in December 2026 (``--t-max 10``, one run; 986 solves each;
-the machine's converged IPOPT at 68.6 ms is about three times what a quiet 2-core
-machine gives, so read the ratios):
+Measured on a 2-vCPU AMD EPYC machine on December 17, 2026 (``--t-max 10``, one run, 986 solves each;
+on the Intel machine shared with other work of the days before, every time was two to three times
+this, the ratios about the same):
 
 ===============================  ==========  ==========  =====================  ===============
 path                             median      p95         hard start (bounds)    RMSE r vs IPOPT
 ===============================  ==========  ==========  =====================  ===============
-riccati (compiled, the default)  0.269 ms    0.366 ms    3.89 ms                +0.06 %
-riccati-vm                       1.822 ms    2.197 ms    6.03 ms                +0.06 %
-hpipm (VM, the old default)      4.029 ms    6.198 ms    37.7 ms                +0.06 %
-ipopt (converged)                68.575 ms   81.087 ms   --                     reference
+riccati (compiled, the default)  0.094 ms    0.117 ms    0.46 ms                +0.06 %
+riccati-vm                       1.229 ms    1.390 ms    2.22 ms                +0.06 %
+hpipm (VM, the old default)      3.159 ms    4.186 ms    14.8 ms                +0.06 %
+qrqp                             3.413 ms    4.148 ms    10.9 ms (qrqp alone)   +0.06 %
+ipopt (converged)                49.290 ms   61.161 ms   --                     reference
 ===============================  ==========  ==========  =====================  ===============
+
+The hard start's bounded QPs are condensed by the compiled C function of
+:mod:`vs_lib.controllers.condense_compiled`, 0.10 ms against 0.68 ms for the NumPy reference in
+the same run (the line under the riccati row).
 
 Other candidates measured on this QP before choosing (one update, replayed, this machine):
 hpipm ``speed_abs`` 0.24 ms and ``robust`` 0.30 ms with a fresh buffer per call (CasADi

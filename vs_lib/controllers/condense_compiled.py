@@ -4,12 +4,12 @@
 Gauss-Newton QP (``dx = Gamma du + xi``) and leaves the dense box-constrained QP in
 the ``N nu`` inputs. Written with NumPy it is about 5 N small matrix products, each a
 few microseconds of call overhead for a few hundred flops, so it took most of an
-update with an input bound active (about 1.2 ms of 2.3 ms on this machine in December
-2026, on the benchmark's hard start). :class:`Condenser` does the same recursion in a
-hand-written C function, built on first use by the system's C compiler
+update with an input bound active (0.68 ms of about 1 ms on the hard start of
+``benchmarks/mpc_speed.py``, December 2026). :class:`Condenser` does the same recursion
+in a hand-written C function, built on first use by the system's C compiler
 (:func:`vs_lib.model.compile_cache.compiled_source`, cached on disk, about 0.3 s once
-per machine) and called through ``ctypes`` with every array bound once: about 10 us
-a call.
+per machine) and called through ``ctypes`` with every array bound once: 0.10 ms a call
+there, the bounded update 0.46 ms in all.
 
 The C code follows the NumPy reference's recursion step by step (the same products
 in the same block order) but sums each product in its own loop order, where NumPy's
