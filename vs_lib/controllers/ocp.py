@@ -53,7 +53,7 @@ from vs_lib import validation as check
 from vs_lib.model.compile_cache import compiled, find_compiler, warn_no_compiler_once
 from vs_lib.controllers.condense_compiled import Condenser
 from vs_lib.controllers.integrators import rk4
-from vs_lib.controllers.qp_riccati import RTI_OUTPUTS, BoxQpSolver, build_rti_functions
+from vs_lib.controllers.qp_riccati import BLOCKS, RTI_OUTPUTS, BoxQpSolver, build_rti_functions
 
 #: Solver modes of HPIPM's interior-point method (fastest to most robust).
 HPIPM_MODES = ("speed_abs", "speed", "balance", "robust")
@@ -191,6 +191,7 @@ class _OcpFunctions:
     backend: str              # "casadi-vm", "compiled", "cached" or "fallback: ..."
     stage_costs: ca.Function  # (w, par) -> 1/2 ||r_k||^2 (N+1,), the terminal last
     rti: ca.Function | None = None            # riccati: (w, x_init, par, mu, u_lb, u_ub) -> RTI_OUTPUTS
+    rti_blocks: ca.Function | None = None     # riccati: (w, par, mu) -> BLOCKS, for the bounded QP
     qp_data: ca.Function | None = None        # sparse: (w, par, mu) -> H, g, A, G
     qp: ca.Function | None = None
     qp_fallback: ca.Function | None = None
@@ -235,10 +236,11 @@ def _build_functions(dynamics, stage_residual, terminal_residual, nx, nu, n_p, n
     if options.compile_qp is None and not compile_:
         warn_no_compiler_once()
     if options.qp_solver == "riccati":
-        rti, stage_costs = build_rti_functions(f, r, rN, nx, nu, N, n_par, h_index=n_par - 1)
-        fun.rti, fun.stage_costs = rti, stage_costs
+        rti, blocks, stage_costs = build_rti_functions(f, r, rN, nx, nu, N, n_par, h_index=n_par - 1)
+        fun.rti, fun.rti_blocks, fun.stage_costs = rti, blocks, stage_costs
         if compile_:
             fun.rti, fun.backend = compiled(rti)
+            fun.rti_blocks, _ = compiled(blocks)
             fun.stage_costs, _ = compiled(stage_costs)
         return fun
     # --- the sparse QP of the whole horizon, for casadi.conic
@@ -472,18 +474,18 @@ class LeastSquaresOcp:
         self._x_init = np.zeros(nx)
         self._mu = np.array([self.options.levenberg_marquardt])
         rti = self._fun.rti
-        self._rti_out = {}
+        self._rti_out = {}         # the outputs of both functions, by name
         buf, self._rti_call = rti.buffer()
         for i, arr in enumerate((self._w_in, self._x_init, self._par, self._mu, self.u_lb, self.u_ub)):
             buf.set_arg(i, memoryview(arr))
-        for i, name in enumerate(RTI_OUTPUTS):
-            sp = rti.sparsity_out(i)
-            out = np.zeros(sp.shape, order="F")
-            if sp.nnz() != out.size:
-                raise RuntimeError(f"LeastSquaresOcp: RTI output {name} is not dense")
-            self._rti_out[name] = out
-            buf.set_res(i, memoryview(out.reshape(-1, order="F")))
+        self._bind_outputs(rti, buf, RTI_OUTPUTS)
         self._rti_buffer = buf
+        blocks = self._fun.rti_blocks
+        bbuf, self._blocks_call = blocks.buffer()
+        for i, arr in enumerate((self._w_in, self._par, self._mu)):
+            bbuf.set_arg(i, memoryview(arr))
+        self._bind_outputs(blocks, bbuf, BLOCKS)
+        self._blocks_buffer = bbuf
         # the bounded QP: condensed into the QP solver's own arrays
         N = self.options.N
         self._box_qp = BoxQpSolver(N * self.nu)
@@ -494,6 +496,16 @@ class LeastSquaresOcp:
         self._violation = self._rti_out["violation"].reshape(-1)
         self._l_next = self._rti_out["l"].reshape(-1)
         self._costs_fresh = False
+
+    def _bind_outputs(self, fun, buf, names):
+        """Dense column-major arrays for ``fun``'s outputs, bound to ``buf`` and kept in ``_rti_out`` by name."""
+        for i, name in enumerate(names):
+            sp = fun.sparsity_out(i)
+            out = np.zeros(sp.shape, order="F")
+            if sp.nnz() != out.size:
+                raise RuntimeError(f"LeastSquaresOcp: RTI output {name} is not dense")
+            self._rti_out[name] = out
+            buf.set_res(i, memoryview(out.reshape(-1, order="F")))
 
     def _rti_riccati(self, x0):
         """``rti_iterations`` Riccati steps from the stored (shifted) plan; ``(w, iterations, status, ok)``.
@@ -522,6 +534,7 @@ class LeastSquaresOcp:
     def _bounded_step(self, w, x0):
         """The exact step of the QP with its input bounds: condensed, then DAQP (qrqp if DAQP fails)."""
         N, nx, nu = self.options.N, self.nx, self.nu
+        self._blocks_call()                  # the stage blocks at w (the linearization point, bound)
         condensed = self._condenser.condense(x0 - w[:nx])
         if condensed is None:
             return None, "non-finite QP data"

@@ -30,7 +30,9 @@ dropping it changes the first input measurably on a start with active bounds.
 :func:`build_rti_functions` builds the symbolic pieces: one SX function per
 stage (RK4 step, its sensitivities, the cost blocks), mapped over the horizon
 inside one MX function that also runs the recursion, so the generated C stays
-small (it compiles in seconds) and a whole update is one call.
+small (it compiles in seconds) and a whole update is one call. The stage
+blocks themselves come from a second function, called only when a bound binds
+(writing them out on every update cost about 6 % of it).
 """
 
 from __future__ import annotations
@@ -135,10 +137,10 @@ def terminal_function(rN, nx: int, n_par: int) -> ca.Function:
 
 
 #: Names of the outputs of the RTI function built by :func:`build_rti_functions`, in order.
-RTI_OUTPUTS = ("w_next", "violation", "l", "A", "B", "c", "Q", "S", "R", "q", "s", "Q_N", "q_N")
+RTI_OUTPUTS = ("w_next", "violation", "l")
 
-#: The stage blocks among :data:`RTI_OUTPUTS` (what :func:`condense` reads).
-BLOCKS = RTI_OUTPUTS[3:]
+#: Names of the outputs of the blocks function built by :func:`build_rti_functions` (what :func:`condense` reads).
+BLOCKS = ("A", "B", "c", "Q", "S", "R", "q", "s", "Q_N", "q_N")
 
 
 def build_rti_functions(f, r, rN, nx: int, nu: int, N: int, n_par: int, h_index: int):
@@ -163,10 +165,12 @@ def build_rti_functions(f, r, rN, nx: int, nu: int, N: int, n_par: int, h_index:
         ``w_next = w + dw`` (n_w) with the Riccati step ``dw``; ``violation``, the
         largest amount by which an input of ``w_next`` leaves its bounds (<= 0 when
         none does; NaN when the step is not finite); ``l`` (N + 1,), ``1/2 ||r_k||^2``
-        of ``w_next`` per stage, the terminal last; and the stage blocks side by side
-        for :func:`condense`: ``A`` (nx, N nx), ``B`` (nx, N nu), ``c`` (nx, N),
-        ``Q`` (nx, N nx), ``S`` (nu, N nx), ``R`` (nu, N nu), ``q`` (nx, N), ``s``
-        (nu, N), ``Q_N`` (nx, nx), ``q_N`` (nx,).
+        of ``w_next`` per stage, the terminal last.
+    blocks : casadi.Function
+        ``(w, par, mu) -> BLOCKS``: the stage blocks at ``w``, side by side, for
+        :func:`condense`: ``A`` (nx, N nx), ``B`` (nx, N nu), ``c`` (nx, N), ``Q``
+        (nx, N nx), ``S`` (nu, N nx), ``R`` (nu, N nu), ``q`` (nx, N), ``s`` (nu, N),
+        ``Q_N`` (nx, nx), ``q_N`` (nx,).
     stage_costs : casadi.Function
         ``(w, par) -> (N + 1,)``: ``1/2 ||r_k||^2`` per stage, the terminal last.
     """
@@ -221,12 +225,18 @@ def build_rti_functions(f, r, rN, nx: int, nu: int, N: int, n_par: int, h_index:
     # fmax drops NaN in C: 0 * sum(dw) puts a non-finite step back into the violation
     violation = ca.mmax(ca.fmax(lb - U_next, U_next - ub)) + 0.0 * ca.sum1(dw)
     rti = ca.Function("rti_riccati", [w, x_init, par, mu, u_lb, u_ub],
-                      [ca.densify(e) for e in (w_next, violation, plan_costs(w_next, par),
-                                               A, B, c, Q, S, R, q, s, Q_N, q_N)],
+                      [ca.densify(e) for e in (w_next, violation, plan_costs(w_next, par))],
                       ["w", "x_init", "par", "mu", "u_lb", "u_ub"], list(RTI_OUTPUTS))
+    w1, par1, mu1 = ca.MX.sym("w", n_w), ca.MX.sym("par", n_par), ca.MX.sym("mu")
+    X1, U1, x_N1 = split(w1)
+    X1_next = ca.horzcat(X1[:, 1:], x_N1) if N > 1 else x_N1
+    stage_blocks = stage.map(N)(X1, U1, X1_next, par1, mu1)[:8]
+    Q_N1, q_N1, _ = term(x_N1, par1, mu1)
+    blocks = ca.Function("rti_blocks", [w1, par1, mu1],
+                         [ca.densify(e) for e in (*stage_blocks, Q_N1, q_N1)], ["w", "par", "mu"], list(BLOCKS))
     w2, par2 = ca.MX.sym("w", n_w), ca.MX.sym("par", n_par)
     costs = ca.Function("rti_stage_costs", [w2, par2], [plan_costs(w2, par2)], ["w", "par"], ["l"])
-    return rti, costs
+    return rti, blocks, costs
 
 
 def condense(blocks: dict, dx0: np.ndarray, nx: int, nu: int, N: int, H: np.ndarray, g: np.ndarray):
@@ -244,7 +254,7 @@ def condense(blocks: dict, dx0: np.ndarray, nx: int, nu: int, N: int, H: np.ndar
     Parameters
     ----------
     blocks : dict
-        The stage blocks (:data:`BLOCKS`) as the RTI function returns them (dense arrays).
+        The stage blocks (:data:`BLOCKS`) as the blocks function returns them (dense arrays).
     dx0 : ndarray (nx,)
         The fixed initial state step ``x_init - x_0``.
     nx, nu, N : int
