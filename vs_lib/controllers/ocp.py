@@ -473,19 +473,11 @@ class LeastSquaresOcp:
         nx = self.nx
         self._x_init = np.zeros(nx)
         self._mu = np.array([self.options.levenberg_marquardt])
-        rti = self._fun.rti
         self._rti_out = {}         # the outputs of both functions, by name
-        buf, self._rti_call = rti.buffer()
-        for i, arr in enumerate((self._w_in, self._x_init, self._par, self._mu, self.u_lb, self.u_ub)):
-            buf.set_arg(i, memoryview(arr))
-        self._bind_outputs(rti, buf, RTI_OUTPUTS)
-        self._rti_buffer = buf
-        blocks = self._fun.rti_blocks
-        bbuf, self._blocks_call = blocks.buffer()
-        for i, arr in enumerate((self._w_in, self._par, self._mu)):
-            bbuf.set_arg(i, memoryview(arr))
-        self._bind_outputs(blocks, bbuf, BLOCKS)
-        self._blocks_buffer = bbuf
+        self._rti_buffer, self._rti_call = self._bind(
+            self._fun.rti, (self._w_in, self._x_init, self._par, self._mu, self.u_lb, self.u_ub), RTI_OUTPUTS)
+        self._blocks_buffer, self._blocks_call = self._bind(self._fun.rti_blocks, (self._w_in, self._par, self._mu),
+                                                            BLOCKS)
         # the bounded QP: condensed into the QP solver's own arrays
         N = self.options.N
         self._box_qp = BoxQpSolver(N * self.nu)
@@ -497,8 +489,11 @@ class LeastSquaresOcp:
         self._l_next = self._rti_out["l"].reshape(-1)
         self._costs_fresh = False
 
-    def _bind_outputs(self, fun, buf, names):
-        """Dense column-major arrays for ``fun``'s outputs, bound to ``buf`` and kept in ``_rti_out`` by name."""
+    def _bind(self, fun, inputs, names):
+        """``fun``'s buffer and call, on ``inputs`` and on new dense column-major outputs kept in ``_rti_out`` by name."""
+        buf, call = fun.buffer()
+        for i, arr in enumerate(inputs):
+            buf.set_arg(i, memoryview(arr))
         for i, name in enumerate(names):
             sp = fun.sparsity_out(i)
             out = np.zeros(sp.shape, order="F")
@@ -506,6 +501,7 @@ class LeastSquaresOcp:
                 raise RuntimeError(f"LeastSquaresOcp: RTI output {name} is not dense")
             self._rti_out[name] = out
             buf.set_res(i, memoryview(out.reshape(-1, order="F")))
+        return buf, call
 
     def _rti_riccati(self, x0):
         """``rti_iterations`` Riccati steps from the stored (shifted) plan; ``(w, iterations, status, ok)``.
@@ -547,11 +543,7 @@ class LeastSquaresOcp:
         if du is None:
             return None, f"bounded QP failed ({status})"
         dx = (Gamma @ du + xi).reshape(N + 1, nx)
-        dw = np.empty(self.n_w)
-        dX, dU = self._stages(dw)
-        dX[:] = dx[:N]
-        dU[:] = du.reshape(N, nu)
-        dw[-nx:] = dx[N]
+        dw = np.concatenate((np.hstack((dx[:N], du.reshape(N, nu))).ravel(), dx[N]))   # [dx_0, du_0, ..., dx_N]
         return dw, f"bounded QP, {status}"
 
     # ------------------------------------------------- sparse conic solvers
