@@ -194,7 +194,7 @@ class VelocityAutopilot:
     def set_memory(self, ix: float, iy: float, iz: float, yaw_sp: float) -> None:
         """Set the integrators (m/s^2) and, in the ``"integrate"`` yaw mode, the yaw setpoint (rad) after a compiled update."""
         self._ix, self._iy, self._iz = ix, iy, iz
-        if self._constants[14]:                    # "integrate": the setpoint is kept (None in "rate" mode)
+        if self.params.yaw_mode == "integrate":     # the setpoint is kept (None in "rate" mode)
             self.yaw_sp = yaw_sp
 
     @property

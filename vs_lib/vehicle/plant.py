@@ -33,6 +33,16 @@ def _quat_from_euler(phi: float, beta: float, alpha: float):
 _rot_from_quat = PF.rot_from_quat
 
 
+def _clip_sym(x: float, lim: float) -> float:
+    """``x`` clipped to ``[-lim, lim]`` as ``if x > lim`` / ``elif x < -lim`` (a NaN passes; the compiled step's
+    :func:`vs_lib.vehicle.plant_function._clip_elif`)."""
+    if x > lim:
+        return lim
+    if x < -lim:
+        return -lim
+    return x
+
+
 def step_floats(k: tuple, s, c_cmd, omega_cmd, wind_W) -> tuple:
     """One plant step on plain floats: the reference of the compiled step (see :class:`Quadrotor`).
 
@@ -63,39 +73,15 @@ def step_floats(k: tuple, s, c_cmd, omega_cmd, wind_W) -> tuple:
     if type(omega_cmd) is np.ndarray:
         omega_cmd = omega_cmd.tolist()
     cx, cy, cz = omega_cmd
-    cx = float(cx)
-    cy = float(cy)
-    cz = float(cz)
-    if cx > mrx:
-        cx = mrx
-    elif cx < -mrx:
-        cx = -mrx
-    if cy > mry:
-        cy = mry
-    elif cy < -mry:
-        cy = -mry
-    if cz > mrz:
-        cz = mrz
-    elif cz < -mrz:
-        cz = -mrz
+    cx = _clip_sym(float(cx), mrx)
+    cy = _clip_sym(float(cy), mry)
+    cz = _clip_sym(float(cz), mrz)
 
     # 1. rate PID -> angular acceleration demand -> torque demand
     ex, ey, ez = cx - wx, cy - wy, cz - wz
-    ix = ix + kix * ex * dt
-    iy = iy + kiy * ey * dt
-    iz = iz + kiz * ez * dt
-    if ix > ilim:
-        ix = ilim
-    elif ix < -ilim:
-        ix = -ilim
-    if iy > ilim:
-        iy = ilim
-    elif iy < -ilim:
-        iy = -ilim
-    if iz > ilim:
-        iz = ilim
-    elif iz < -ilim:
-        iz = -ilim
+    ix = _clip_sym(ix + kix * ex * dt, ilim)
+    iy = _clip_sym(iy + kiy * ey * dt, ilim)
+    iz = _clip_sym(iz + kiz * ez * dt, ilim)
     mx = Jx * (kpx * ex + ix - kdx * (wx - wpx) * inv_dt)
     my = Jy * (kpy * ey + iy - kdy * (wy - wpy) * inv_dt)
     mz = Jz * (kpz * ez + iz - kdz * (wz - wpz) * inv_dt)
@@ -105,24 +91,11 @@ def step_floats(k: tuple, s, c_cmd, omega_cmd, wind_W) -> tuple:
                           tmin, tmax, half_range)
 
     # 4. motor lag, exact for the held demand; wrench from the step-mean thrust
-    m1 = d1 + (T1 - d1) * mean
-    m2 = d2 + (T2 - d2) * mean
-    m3 = d3 + (T3 - d3) * mean
-    m4 = d4 + (T4 - d4) * mean
-    nT1 = d1 + (T1 - d1) * decay
-    nT2 = d2 + (T2 - d2) * decay
-    nT3 = d3 + (T3 - d3) * decay
-    nT4 = d4 + (T4 - d4) * decay
-    Fz = m1 + m2 + m3 + m4
-    Mx = a * (-m1 + m2 + m3 - m4)
-    My = a * (-m1 + m2 - m3 + m4)
-    Mz = kappa * (-m1 - m2 + m3 + m4)
+    (nT1, nT2, nT3, nT4), Fz, Mx, My, Mz = PF.motor_lag_wrench((d1, d2, d3, d4), (T1, T2, T3, T4), mean, decay,
+                                                               a, kappa)
 
     # 6a. rotational dynamics: J w_dot = M - w x J w (explicit Euler)
-    hx, hy, hz = Jx * wx, Jy * wy, Jz * wz
-    nx = wx + dt_iJx * (Mx - (wy * hz - wz * hy))
-    ny = wy + dt_iJy * (My - (wz * hx - wx * hz))
-    nz = wz + dt_iJz * (Mz - (wx * hy - wy * hx))
+    nx, ny, nz = PF.rates_step((wx, wy, wz), (Mx, My, Mz), (Jx, Jy, Jz), (dt_iJx, dt_iJy, dt_iJz))
 
     # 6b. attitude: q <- q (x) exp(dt * w_mid / 2)
     ux = 0.5 * (wx + nx) * dt
@@ -136,11 +109,7 @@ def step_floats(k: tuple, s, c_cmd, omega_cmd, wind_W) -> tuple:
     else:                                      # series to O(ang^4)
         cw = 1.0 - ang2 / 8.0
         sw = 0.5 - ang2 / 48.0
-    bx, by, bz = sw * ux, sw * uy, sw * uz
-    rw = qw * cw - qx * bx - qy * by - qz * bz
-    rx_ = qw * bx + qx * cw + qy * bz - qz * by
-    ry_ = qw * by - qx * bz + qy * cw + qz * bx
-    rz_ = qw * bz + qx * by - qy * bx + qz * cw
+    rw, rx_, ry_, rz_ = PF.quat_times(qw, qx, qy, qz, cw, sw * ux, sw * uy, sw * uz)
     inv_n = 1.0 / math.sqrt(rw * rw + rx_ * rx_ + ry_ * ry_ + rz_ * rz_)
     rw *= inv_n
     rx_ *= inv_n
@@ -148,27 +117,15 @@ def step_floats(k: tuple, s, c_cmd, omega_cmd, wind_W) -> tuple:
     rz_ *= inv_n
 
     # 5./6c. translational dynamics: thrust along the mean body z, drag, gravity
-    zx = (qx * qz + qw * qy) + (rx_ * rz_ + rw * ry_)        # (b3_old + b3_new) / 2
-    zy = (qy * qz - qw * qx) + (ry_ * rz_ - rw * rx_)
-    zz = 1.0 - (qx * qx + qy * qy) - (rx_ * rx_ + ry_ * ry_)
-    ft = Fz * inv_m
-    ax = ft * zx
-    ay = ft * zy
-    az = ft * zz - g
+    ax, ay, az = PF.thrust_accel((qw, qx, qy, qz), (rw, rx_, ry_, rz_), Fz * inv_m, g)
     if has_drag:
         wind = wind_W.tolist() if type(wind_W) is np.ndarray else wind_W
-        avx = vx - float(wind[0])
-        avy = vy - float(wind[1])
-        avz = vz - float(wind[2])
-        R00, R01, R02 = 1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)
-        R10, R11, R12 = 2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)
-        R20, R21, R22 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
-        fbx = neg_kdragx * (R00 * avx + R10 * avy + R20 * avz) * inv_m
-        fby = neg_kdragy * (R01 * avx + R11 * avy + R21 * avz) * inv_m
-        fbz = neg_kdragz * (R02 * avx + R12 * avy + R22 * avz) * inv_m
-        ax += R00 * fbx + R01 * fby + R02 * fbz
-        ay += R10 * fbx + R11 * fby + R12 * fbz
-        az += R20 * fbx + R21 * fby + R22 * fbz
+        dax, day, daz = PF.drag_accel(_rot_from_quat(qw, qx, qy, qz),
+                                      (vx - float(wind[0]), vy - float(wind[1]), vz - float(wind[2])),
+                                      (neg_kdragx, neg_kdragy, neg_kdragz), inv_m)
+        ax += dax
+        ay += day
+        az += daz
     nvx = vx + ax * dt
     nvy = vy + ay * dt
     nvz = vz + az * dt
@@ -363,22 +320,22 @@ class Quadrotor:
     @property
     def p(self) -> np.ndarray:
         """Position in W (3,), m."""
-        return self._x[0:3].copy()
+        return self._x[PF.X_P:PF.X_V].copy()
 
     @property
     def v(self) -> np.ndarray:
         """Velocity in W (3,), m/s."""
-        return self._x[3:6].copy()
+        return self._x[PF.X_V:PF.X_Q].copy()
 
     @property
     def q(self) -> np.ndarray:
         """Attitude quaternion ``(w, x, y, z)`` (4,) of ``R_WB``, scalar first."""
-        return self._x[6:10].copy()
+        return self._x[PF.X_Q:PF.X_W].copy()
 
     @property
     def R(self) -> np.ndarray:
         """``R_WB`` (3, 3), body to world (the entries of :func:`_rot_from_quat`)."""
-        r0, r1, r2 = _rot_from_quat(*self._x[6:10].tolist())
+        r0, r1, r2 = _rot_from_quat(*self._x[PF.X_Q:PF.X_W].tolist())
         return np.array(r0 + r1 + r2).reshape(3, 3)     # from one flat tuple: cheaper than a nested one
 
     @property
@@ -387,31 +344,26 @@ class Quadrotor:
 
         The same formulas on the five entries of ``R`` it reads, taken from the
         quaternion as :attr:`R` does (so the same floats, without building the
-        matrix).
+        array).
         """
-        qw, qx, qy, qz = self._x[6:10].tolist()
-        r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-        r10 = 2.0 * (qx * qy + qw * qz)
-        r20 = 2.0 * (qx * qz - qw * qy)
-        r21 = 2.0 * (qy * qz + qw * qx)
-        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+        (r00, _, _), (r10, _, _), (r20, r21, r22) = _rot_from_quat(*self._x[PF.X_Q:PF.X_W].tolist())
         beta = -math.asin(max(-1.0, min(1.0, r20)))
         return np.array((math.atan2(r21, r22), beta, math.atan2(r10, r00)))
 
     @property
     def omega(self) -> np.ndarray:
         """Body rates in B (3,), rad/s."""
-        return self._x[10:13].copy()
+        return self._x[PF.X_W:PF.X_T].copy()
 
     @property
     def rotor_thrusts(self) -> np.ndarray:
         """Produced rotor thrusts (4,), N, in the order of :data:`ROTOR_LAYOUT`."""
-        return self._x[13:17].copy()
+        return self._x[PF.X_T:PF.X_I].copy()
 
     @property
     def rate_integrator(self) -> np.ndarray:
         """Rate-loop integrator outputs (3,), rad/s^2."""
-        return self._x[17:20].copy()
+        return self._x[PF.X_I:PF.X_WP].copy()
 
     def state_vector(self) -> np.ndarray:
         """``[p, v, psi, omega]`` (12,) copy: m, m/s, rad, rad/s."""
@@ -420,8 +372,8 @@ class Quadrotor:
     def state_floats(self):
         """``(p, v, R, omega)`` as plain tuples (R row-major, nested): the cheap way to feed an autopilot."""
         x = self._x.tolist()
-        return ((x[0], x[1], x[2]), (x[3], x[4], x[5]), _rot_from_quat(x[6], x[7], x[8], x[9]),
-                (x[10], x[11], x[12]))
+        return (tuple(x[PF.X_P:PF.X_V]), tuple(x[PF.X_V:PF.X_Q]), _rot_from_quat(*x[PF.X_Q:PF.X_W]),
+                tuple(x[PF.X_W:PF.X_T]))
 
     # ------------------------------------------------------------------ dynamics
     def step(self, c_cmd, omega_cmd, wind_W=(0.0, 0.0, 0.0)) -> None:
@@ -442,9 +394,9 @@ class Quadrotor:
             self._x[:] = step_floats(self._constants, self._x.tolist(), c_cmd, omega_cmd, wind_W)
         else:
             u = self._u
-            u[0] = c_cmd
-            u[1:4] = omega_cmd
-            u[4:7] = wind_W
+            u[PF.U_C] = c_cmd
+            u[PF.U_OMEGA:PF.U_WIND] = omega_cmd
+            u[PF.U_WIND:PF.N_U] = wind_W
             call()
             self._parity ^= 1
             self._x = self._xs[self._parity]
@@ -489,7 +441,7 @@ class Quadrotor:
             v_cmd_W = v_cmd_W.tolist()
         a = self._a
         a[:] = (1.0, *v_cmd_W, yaw_rate_cmd, autopilot.dt if dt is None else dt, *autopilot.memory())
-        self._u[4:7] = wind_W
+        self._u[PF.U_WIND:PF.N_U] = wind_W
         call()
         a[0] = 0.0                                  # a plain step() uses its own command
         self._parity ^= 1

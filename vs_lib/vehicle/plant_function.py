@@ -64,6 +64,8 @@ from vs_lib.model.compile_cache import DEFAULT_FLAGS, compiled, find_compiler
 #: Offsets in the plant state ``x``.
 X_P, X_V, X_Q, X_W, X_T, X_I, X_WP = 0, 3, 6, 10, 13, 17, 20
 N_X = 23
+#: Offsets in the step's input ``u``: the collective, the body-rate command, the wind.
+U_C, U_OMEGA, U_WIND = 0, 1, 4
 N_U = 7
 N_CP = 37
 N_A = 22
@@ -165,6 +167,70 @@ def rot_from_quat(qw, qx, qy, qz):
             (2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy)))
 
 
+def motor_lag_wrench(d, T, mean, decay, a, kappa):
+    """Step 4 of the plant: ``(T_next (4), Fz, Mx, My, Mz)`` of floats or of SX alike.
+
+    The motor lag, exact for the held demands ``d`` (4, N) from the thrusts ``T``
+    (4, N): ``T_next = d + (T - d) decay``; the wrench (N, N m) from the step-mean
+    thrusts ``d + (T - d) mean``, ``a`` the arm's projection (m), ``kappa`` the
+    yaw-moment coefficient (m).
+    """
+    d1, d2, d3, d4 = d
+    T1, T2, T3, T4 = T
+    m1 = d1 + (T1 - d1) * mean
+    m2 = d2 + (T2 - d2) * mean
+    m3 = d3 + (T3 - d3) * mean
+    m4 = d4 + (T4 - d4) * mean
+    T_next = (d1 + (T1 - d1) * decay, d2 + (T2 - d2) * decay, d3 + (T3 - d3) * decay, d4 + (T4 - d4) * decay)
+    return (T_next, m1 + m2 + m3 + m4, a * (-m1 + m2 + m3 - m4), a * (-m1 + m2 - m3 + m4),
+            kappa * (-m1 - m2 + m3 + m4))
+
+
+def rates_step(w, M, J, dt_iJ):
+    """Step 6a: the next body rates (3, rad/s) of ``J w_dot = M - w x J w`` by explicit Euler; floats or SX.
+
+    ``w`` (3, rad/s), ``M`` (3, N m), ``J`` (3, kg m^2, diagonal), ``dt_iJ`` (3): ``dt / J``.
+    """
+    wx, wy, wz = w
+    hx, hy, hz = J[0] * wx, J[1] * wy, J[2] * wz
+    return (wx + dt_iJ[0] * (M[0] - (wy * hz - wz * hy)),
+            wy + dt_iJ[1] * (M[1] - (wz * hx - wx * hz)),
+            wz + dt_iJ[2] * (M[2] - (wx * hy - wy * hx)))
+
+
+def quat_times(qw, qx, qy, qz, cw, bx, by, bz):
+    """The quaternion product ``q (x) (cw, bx, by, bz)`` (4,), floats or SX (step 6b, before renormalising)."""
+    return (qw * cw - qx * bx - qy * by - qz * bz,
+            qw * bx + qx * cw + qy * bz - qz * by,
+            qw * by - qx * bz + qy * cw + qz * bx,
+            qw * bz + qx * by - qy * bx + qz * cw)
+
+
+def thrust_accel(q, r, ft, g):
+    """Steps 5/6c: ``(ax, ay, az)`` (m/s^2) of the specific thrust ``ft`` along the mean body z of the
+    attitudes ``q`` (old) and ``r`` (new) (quaternions, 4 each), minus gravity ``g``; floats or SX."""
+    qw, qx, qy, qz = q
+    rw, rx, ry, rz = r
+    zx = (qx * qz + qw * qy) + (rx * rz + rw * ry)        # (b3_old + b3_new) / 2
+    zy = (qy * qz - qw * qx) + (ry * rz - rw * rx)
+    zz = 1.0 - (qx * qx + qy * qy) - (rx * rx + ry * ry)
+    return ft * zx, ft * zy, ft * zz - g
+
+
+def drag_accel(R, av, neg_kdrag, inv_m):
+    """The rotor drag's acceleration in W (3, m/s^2): ``R diag(-k) R^T av / m``; floats or SX.
+
+    ``R`` the nested rows of ``R_WB`` (:func:`rot_from_quat`), ``av`` the air-relative
+    velocity in W (3, m/s), ``neg_kdrag`` the drag coefficients negated (3, N s/m), ``inv_m`` 1/kg.
+    """
+    (R00, R01, R02), (R10, R11, R12), (R20, R21, R22) = R
+    avx, avy, avz = av
+    fbx = neg_kdrag[0] * (R00 * avx + R10 * avy + R20 * avz) * inv_m
+    fby = neg_kdrag[1] * (R01 * avx + R11 * avy + R21 * avz) * inv_m
+    fbz = neg_kdrag[2] * (R02 * avx + R12 * avy + R22 * avz) * inv_m
+    return (R00 * fbx + R01 * fby + R02 * fbz, R10 * fbx + R11 * fby + R12 * fbz, R20 * fbx + R21 * fby + R22 * fbz)
+
+
 def _mix(f, rx, ry, yz, tmin, tmax, half_range):
     """:func:`vs_lib.vehicle.mixer._mix` on SX: four rotor thrust demands, N."""
     s12 = rx + ry
@@ -210,10 +276,10 @@ def plant_step_expr(x, u, k):
      neg_kdragx, neg_kdragy, neg_kdragz, has_drag) = (k[i] for i in range(N_CP))
     px, py, pz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, T1, T2, T3, T4, ix0, iy0, iz0, wpx, wpy, wpz = (
         x[i] for i in range(N_X))
-    c_cmd = u[0]
-    cx = _clip_elif(u[1], -mrx, mrx)
-    cy = _clip_elif(u[2], -mry, mry)
-    cz = _clip_elif(u[3], -mrz, mrz)
+    c_cmd = u[U_C]
+    cx = _clip_elif(u[U_OMEGA], -mrx, mrx)
+    cy = _clip_elif(u[U_OMEGA + 1], -mry, mry)
+    cz = _clip_elif(u[U_OMEGA + 2], -mrz, mrz)
 
     # 1. rate PID
     ex, ey, ez = cx - wx, cy - wy, cz - wz
@@ -228,21 +294,10 @@ def plant_step_expr(x, u, k):
     d1, d2, d3, d4 = _mix(quarter_gain * c_cmd, mx * inv4a, my * inv4a, mz * inv4k, tmin, tmax, half_range)
 
     # 4. motor lag
-    m1 = d1 + (T1 - d1) * mean
-    m2 = d2 + (T2 - d2) * mean
-    m3 = d3 + (T3 - d3) * mean
-    m4 = d4 + (T4 - d4) * mean
-    nT = [d1 + (T1 - d1) * decay, d2 + (T2 - d2) * decay, d3 + (T3 - d3) * decay, d4 + (T4 - d4) * decay]
-    Fz = m1 + m2 + m3 + m4
-    Mx = a * (-m1 + m2 + m3 - m4)
-    My = a * (-m1 + m2 - m3 + m4)
-    Mz = kappa * (-m1 - m2 + m3 + m4)
+    nT, Fz, Mx, My, Mz = motor_lag_wrench((d1, d2, d3, d4), (T1, T2, T3, T4), mean, decay, a, kappa)
 
     # 6a. rotational dynamics
-    hx, hy, hz = Jx * wx, Jy * wy, Jz * wz
-    nx = wx + dt_iJx * (Mx - (wy * hz - wz * hy))
-    ny = wy + dt_iJy * (My - (wz * hx - wx * hz))
-    nz = wz + dt_iJz * (Mz - (wx * hy - wy * hx))
+    nx, ny, nz = rates_step((wx, wy, wz), (Mx, My, Mz), (Jx, Jy, Jz), (dt_iJx, dt_iJy, dt_iJz))
 
     # 6b. attitude
     ux = 0.5 * (wx + nx) * dt
@@ -252,32 +307,17 @@ def plant_step_expr(x, u, k):
     ang = ca.sqrt(ang2)
     cw = _select(ang2 > 1e-16, ca.cos(0.5 * ang), 1.0 - ang2 / 8.0)
     sw = _select(ang2 > 1e-16, ca.sin(0.5 * ang) / ang, 0.5 - ang2 / 48.0)
-    bx, by, bz = sw * ux, sw * uy, sw * uz
-    rw = qw * cw - qx * bx - qy * by - qz * bz
-    rx_ = qw * bx + qx * cw + qy * bz - qz * by
-    ry_ = qw * by - qx * bz + qy * cw + qz * bx
-    rz_ = qw * bz + qx * by - qy * bx + qz * cw
+    rw, rx_, ry_, rz_ = quat_times(qw, qx, qy, qz, cw, sw * ux, sw * uy, sw * uz)
     inv_n = 1.0 / ca.sqrt(rw * rw + rx_ * rx_ + ry_ * ry_ + rz_ * rz_)
     rw, rx_, ry_, rz_ = rw * inv_n, rx_ * inv_n, ry_ * inv_n, rz_ * inv_n
 
     # 5./6c. translational dynamics
-    zx = (qx * qz + qw * qy) + (rx_ * rz_ + rw * ry_)
-    zy = (qy * qz - qw * qx) + (ry_ * rz_ - rw * rx_)
-    zz = 1.0 - (qx * qx + qy * qy) - (rx_ * rx_ + ry_ * ry_)
-    ft = Fz * inv_m
-    ax = ft * zx
-    ay = ft * zy
-    az = ft * zz - g
-    avx, avy, avz = vx - u[4], vy - u[5], vz - u[6]
-    R00, R01, R02 = 1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)
-    R10, R11, R12 = 2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)
-    R20, R21, R22 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
-    fbx = neg_kdragx * (R00 * avx + R10 * avy + R20 * avz) * inv_m
-    fby = neg_kdragy * (R01 * avx + R11 * avy + R21 * avz) * inv_m
-    fbz = neg_kdragz * (R02 * avx + R12 * avy + R22 * avz) * inv_m
-    ax = _select(has_drag, ax + (R00 * fbx + R01 * fby + R02 * fbz), ax)
-    ay = _select(has_drag, ay + (R10 * fbx + R11 * fby + R12 * fbz), ay)
-    az = _select(has_drag, az + (R20 * fbx + R21 * fby + R22 * fbz), az)
+    ax, ay, az = thrust_accel((qw, qx, qy, qz), (rw, rx_, ry_, rz_), Fz * inv_m, g)
+    dax, day, daz = drag_accel(rot_from_quat(qw, qx, qy, qz), (vx - u[U_WIND], vy - u[U_WIND + 1], vz - u[U_WIND + 2]),
+                               (neg_kdragx, neg_kdragy, neg_kdragz), inv_m)
+    ax = _select(has_drag, ax + dax, ax)
+    ay = _select(has_drag, ay + day, ay)
+    az = _select(has_drag, az + daz, az)
     nvx = vx + ax * dt
     nvy = vy + ay * dt
     nvz = vz + az * dt
@@ -392,9 +432,9 @@ def substep_expr(x, u, k, a, ka):
     cmd = autopilot_expr([a[1], a[2], a[3], a[4], x[X_V], x[X_V + 1], x[X_V + 2], *R0, *R1, *R2, *(a[5 + i] for i in range(6))],
                          ka)
     due = a[0]
-    used = [_select(due, cmd[i], u[i]) for i in range(4)]
+    used = [_select(due, cmd[i], u[i]) for i in range(U_WIND)]          # [c_cmd; omega_cmd]
     memory = [_select(due, cmd[4 + i], a[6 + i]) for i in range(4)]
-    return plant_step_expr(x, [*used, u[4], u[5], u[6]], k), used + memory
+    return plant_step_expr(x, [*used, *(u[U_WIND + i] for i in range(3))], k), used + memory
 
 
 def build_substep_function() -> ca.Function:
