@@ -223,10 +223,9 @@ class Condenser:
         arrays.update(dx0=self.dx0, H=H, g=g, Gamma=np.zeros(((N + 1) * nx, n_u)), xi=np.zeros((N + 1) * nx),
                       M=np.zeros((nx, n_u)), Mn=np.zeros((nx, n_u)), m=np.zeros(nx), mn=np.zeros(nx))
         for name, arr in arrays.items():
-            contiguous = arr.flags.f_contiguous if name in BLOCKS or name == "H" else arr.flags.c_contiguous
-            if arr.dtype != np.float64 or not contiguous:
-                raise ValueError(f"Condenser: array {name} must be float64 and "
-                                 f"{'column' if name in BLOCKS or name == 'H' else 'row'}-major")
+            column_major = name in BLOCKS or name == "H"
+            if arr.dtype != np.float64 or not (arr.flags.f_contiguous if column_major else arr.flags.c_contiguous):
+                raise ValueError(f"Condenser: array {name} must be float64 and {'column' if column_major else 'row'}-major")
         self._arrays = arrays                       # kept alive: the struct holds their addresses
         self._problem = _Problem(*(arr.ctypes.data for arr in (arrays[n] for n in _FIELDS)))
         self._problem_ref = ctypes.byref(self._problem)
